@@ -1,0 +1,43 @@
+"""Typed messages and the wire format (see :mod:`cambio.messages.wire`)."""
+
+from . import topics
+from .base import (
+    ArraySpec,
+    FieldTypeError,
+    Header,
+    Message,
+    MessageError,
+    SchemaVersionError,
+    Struct,
+    TruncatedMessageError,
+    array_field,
+    message_type,
+    message_types,
+    register,
+)
+from .demo import Array, Count
+from .graph import (
+    JOINT_NAMES,
+    PHASES,
+    AttentionRequest,
+    CameraInfo,
+    Depth,
+    Features,
+    Fovea,
+    GazeState,
+    GazeTarget,
+    Image,
+    JointState,
+    Recognition,
+    Scene,
+    SceneObject,
+)
+from .wire import decode, encode
+
+__all__ = [
+    "JOINT_NAMES", "PHASES", "Array", "ArraySpec", "AttentionRequest", "CameraInfo", "Count",
+    "Depth", "Features", "FieldTypeError", "Fovea", "GazeState", "GazeTarget", "Header", "Image",
+    "JointState", "Message", "MessageError", "Recognition", "Scene", "SceneObject",
+    "SchemaVersionError", "Struct", "TruncatedMessageError", "array_field", "decode", "encode",
+    "message_type", "message_types", "register", "topics",
+]

@@ -1,0 +1,201 @@
+"""Messages of the graph contract (topics in ``cambio.messages.topics``).
+
+Units and frames everywhere: metres, radians, seconds; REP 103 world frame (x forward, y left,
+z up). Camera optical frames: z forward, x right, y down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .base import Header, Message, Struct, array_field, register
+
+JOINT_NAMES = ("neck_pan", "neck_tilt", "eye_tilt", "left_eye_pan", "right_eye_pan")
+"""The five joints of the head, in the order used by every joint vector."""
+
+PHASES = ("idle", "saccade", "fixating", "fixated", "unreachable", "no_surface", "invalid")
+"""Values of :attr:`GazeState.phase`."""
+
+
+def _header() -> Header:
+    return Header()
+
+
+@dataclass(kw_only=True)
+class CameraInfo(Struct):
+    """A pinhole camera.
+
+    width, height: image size in pixels; pixel (0, 0) is the top-left one, u grows to the right,
+    v down. fx, fy, cx, cy: intrinsics in pixels, in continuous image coordinates where pixel
+    (u, v) covers [u, u+1) × [v, v+1) and so has its centre at (u + 0.5, v + 0.5): a point
+    (X, Y, Z) of the optical frame projects to (fx·X/Z + cx, fy·Y/Z + cy). For a 256-pixel
+    image with the axis through its middle, cx = 128. near, far: clip planes in metres.
+    pose: world_T_optical, a 4×4 matrix (optical frame: z forward, x right, y down) as 16
+    floats, row-major.
+    """
+
+    name: str
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    near: float
+    far: float
+    pose: list[float]
+
+    def pose_matrix(self) -> np.ndarray:
+        return np.asarray(self.pose, dtype=float).reshape(4, 4)
+
+
+@register
+@dataclass(kw_only=True)
+class Image(Message):
+    """A colour image: ``image`` is H×W×3 uint8 RGB, row 0 at the top."""
+
+    SCHEMA = "cambio/Image"
+    header: Header = field(default_factory=_header)
+    camera: CameraInfo
+    image: np.ndarray = array_field("uint8", 3, "H×W×3")
+
+
+@register
+@dataclass(kw_only=True)
+class Depth(Message):
+    """A depth image: metres along the optical axis (camera z), ``inf`` on background."""
+
+    SCHEMA = "cambio/Depth"
+    header: Header = field(default_factory=_header)
+    camera: CameraInfo
+    depth: np.ndarray = array_field("float32", 2, "H×W")
+
+
+@register
+@dataclass(kw_only=True)
+class JointState(Message):
+    """Joint positions (rad) and velocities (rad/s), in the order of ``name``."""
+
+    SCHEMA = "cambio/JointState"
+    header: Header = field(default_factory=_header)
+    name: list[str]
+    position: list[float]
+    velocity: list[float]
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(zip(self.name, self.position, strict=False))
+
+
+@register
+@dataclass(kw_only=True)
+class AttentionRequest(Message):
+    """Where to look. ``kind`` is ``"pixel"`` (``camera`` + ``pixel`` = [u, v]), ``"world"``
+    (``world`` = [x, y, z] in metres, world frame) or ``"object"`` (``object`` = a scene
+    object's name). ``request_id`` is echoed by every answer."""
+
+    SCHEMA = "cambio/AttentionRequest"
+    header: Header = field(default_factory=_header)
+    kind: str
+    request_id: int = 0
+    camera: str = ""
+    pixel: list[float] | None = None
+    world: list[float] | None = None
+    object: str = ""
+
+
+@register
+@dataclass(kw_only=True)
+class GazeTarget(Message):
+    """A resolved world point to fixate (metres, world frame), with the request it answers."""
+
+    SCHEMA = "cambio/GazeTarget"
+    header: Header = field(default_factory=_header)
+    point: list[float]
+    request: AttentionRequest | None = None
+    request_id: int = 0
+    source: str = "zbuffer"
+
+
+@register
+@dataclass(kw_only=True)
+class GazeState(Message):
+    """The gaze controller's state.
+
+    phase: one of :data:`PHASES`. reason: human-readable cause for unreachable / no_surface /
+    invalid. fixation: current fixation point (midpoint of the shortest segment between the
+    optical axes; ``None`` when the axes are parallel or diverge). target: the point being
+    fixated. eye_error: angle (rad) between each eye's optical axis and the target, keys
+    ``left``/``right``. vergence, version, tilt: rad. event: ``""`` or one of
+    ``saccade_onset``, ``saccade_done``, ``motion_done`` for the tick at which it happened.
+    """
+
+    SCHEMA = "cambio/GazeState"
+    header: Header = field(default_factory=_header)
+    phase: str
+    request_id: int = 0
+    reason: str = ""
+    fixation: list[float] | None = None
+    target: list[float] | None = None
+    eye_error: dict[str, float] = field(default_factory=dict)
+    vergence: float = 0.0
+    version: float = 0.0
+    tilt: float = 0.0
+    event: str = ""
+
+
+@register
+@dataclass(kw_only=True)
+class Fovea(Message):
+    """The multi-resolution fovea: ``images`` is 2×4×32×32 float32 (eye: left, right; level 0 =
+    whole 256 window at 1/8 ... level 3 = central 32 at full resolution), grey levels in [0, 1]."""
+
+    SCHEMA = "cambio/Fovea"
+    header: Header = field(default_factory=_header)
+    images: np.ndarray = array_field("float32", 4, "2×4×32×32")
+    center: dict[str, list[float]] = field(default_factory=dict)
+
+
+@register
+@dataclass(kw_only=True)
+class Features(Message):
+    """A feature vector and the name of each entry (its layout)."""
+
+    SCHEMA = "cambio/Features"
+    header: Header = field(default_factory=_header)
+    vector: np.ndarray = array_field("float32", 1, "N")
+    layout: list[str] = field(default_factory=list)
+
+
+@register
+@dataclass(kw_only=True)
+class Recognition(Message):
+    """What the decision node recognized: label, activation in [0, 1], newly learned or not."""
+
+    SCHEMA = "cambio/Recognition"
+    header: Header = field(default_factory=_header)
+    label: str
+    activation: float
+    learned: bool = False
+
+
+@dataclass(kw_only=True)
+class SceneObject(Struct):
+    """An object of the environment, as published on ``/env/scene``."""
+
+    name: str
+    shape: str
+    position: list[float]
+    size: list[float] = field(default_factory=list)
+    color: list[float] = field(default_factory=list)
+
+
+@register
+@dataclass(kw_only=True)
+class Scene(Message):
+    """The environment's objects (for resolving attention requests by object name)."""
+
+    SCHEMA = "cambio/Scene"
+    header: Header = field(default_factory=_header)
+    objects: list[SceneObject] = field(default_factory=list)

@@ -1,0 +1,21 @@
+"""Topic names of the graph contract (DESIGN §9). A change here is a versioned interface change."""
+
+CAMERAS = ("left", "right", "overview")
+
+
+def image_topic(camera: str) -> str:
+    return f"/env/{camera}/image"
+
+
+def depth_topic(camera: str) -> str:
+    return f"/env/{camera}/depth"
+
+
+JOINT_STATES = "/head/joint_states"
+ATTENTION_REQUEST = "/attention/request"
+GAZE_TARGET = "/gaze/target"
+GAZE_STATE = "/gaze/state"
+FOVEA = "/perception/fovea"
+FEATURES = "/perception/features"
+RECOGNITION = "/decision/recognition"
+SCENE = "/env/scene"
