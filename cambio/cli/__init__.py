@@ -1,0 +1,1 @@
+"""The ``cambio`` command line."""

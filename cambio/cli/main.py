@@ -1,0 +1,47 @@
+"""``cambio``: one entry point, one module per verb.
+
+Each module in :data:`COMMANDS` defines ``register(subparsers)``, which adds its verb with
+``set_defaults(func=run)``; ``run(args) -> int`` is the exit status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = (
+    "cambio.cli.launch",
+    "cambio.cli.run",
+    "cambio.cli.graph",
+    "cambio.cli.snapshot",
+    "cambio.cli.scenario",
+    "cambio.cli.look",
+    "cambio.cli.dynamixel_emulator",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cambio", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue  # a verb whose module is not installed in this build
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
