@@ -1,0 +1,92 @@
+"""A graph participant driven by its caller instead of a loop: for the CLI, scripts and tests.
+
+    with GraphClient() as client:
+        client.wait_for_subscribers("/gaze/target", timeout=5)
+        client.publish("/gaze/target", GazeTarget(point=[1.0, 0.0, 0.2]))
+        state = client.wait_for("/gaze/state", lambda m: m.phase == "fixated", timeout=5)
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import time
+from collections.abc import Callable
+from typing import Any
+
+from cambio.messages import Message
+
+from . import transport
+from .node import KeepAll, Node, QueuePolicy
+
+
+class GraphClient(Node):
+    """Joins the graph as ``_client_<pid>_<n>``; received messages wait in per-topic inboxes."""
+
+    _count = 0
+
+    def __init__(self, master: str | None = None, name: str | None = None):
+        GraphClient._count += 1
+        super().__init__(name or f"_client_{os.getpid()}_{GraphClient._count}", master=master,
+                         node_type="client")
+        self.inbox: dict[str, collections.deque] = {}
+
+    def __enter__(self) -> GraphClient:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def subscribe(self, topic: str, msg_type: type[Message] | None = None,  # type: ignore[override]
+                  callback: Callable[[Any], None] | None = None,
+                  queue: QueuePolicy = KeepAll()) -> Any:
+        """Subscribe; without a callback, messages collect in ``self.inbox[topic]``."""
+        if callback is None:
+            box = self.inbox.setdefault(self.topic(topic), collections.deque())
+            callback = box.append
+        return super().subscribe(topic, msg_type, callback, queue)
+
+    def wait_for(self, topic: str, predicate: Callable[[Any], bool] | None = None,
+                 timeout: float = 5.0, msg_type: type[Message] | None = None) -> Any:
+        """The first message on ``topic`` (received from now on, or already in its inbox)
+        for which ``predicate`` holds; raises TimeoutError naming the topic."""
+        full = self.topic(topic)
+        if full not in self.inbox:
+            self.subscribe(topic, msg_type)
+        box = self.inbox[full]
+        deadline = time.monotonic() + timeout
+        while True:
+            while box:
+                msg = box.popleft()
+                if predicate is None or predicate(msg):
+                    return msg
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise TimeoutError(f"no matching message on {full} within {timeout:g} s")
+            self.spin_once(min(remaining, 0.05))
+
+    def wait_for_subscribers(self, topic: str, timeout: float = 5.0) -> None:
+        """Block until some node has subscribed to ``topic`` (so a publish is not lost)."""
+        deadline = time.monotonic() + timeout
+        while not self.has_subscribers(topic):
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"no subscriber to {self.topic(topic)} within {timeout:g} s")
+            self.spin_once(0.02)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            self.spin_once(min(left, 0.05))
+
+    def graph_nodes(self) -> dict[str, dict]:
+        """The registry's table: node name → entry (pid, type, publishes, subscribes...)."""
+        reply = transport.request(self._ctx, self.master, {"op": "list"})
+        return {n: e for n, e in reply.get("nodes", {}).items() if e.get("type") != "client"}
+
+    def node_request(self, node: str, payload: dict, timeout_s: float = 2.0) -> dict:
+        """Send a control request (get_param, set_param, list_params, info) to ``node``."""
+        nodes = transport.request(self._ctx, self.master, {"op": "list"}).get("nodes", {})
+        if node not in nodes:
+            raise LookupError(f"no node {node!r} in the graph (nodes: {sorted(nodes)})")
+        return transport.request(self._ctx, nodes[node]["control"], payload, timeout_s)

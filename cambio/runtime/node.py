@@ -1,0 +1,380 @@
+"""The node: a small single-threaded loop over incoming events.
+
+Events are messages on subscribed topics, timer ticks and control requests (``cambio param``).
+Callbacks never run concurrently. Each subscription has its own queue policy: received
+messages are drained from the socket into that queue on every loop pass, so a ``Latest(n)``
+subscriber whose callback is slow skips to the newest message instead of falling behind, and
+only the messages that survive the queue are decoded.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import dataclasses
+import logging
+import os
+import signal
+import time
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import zmq
+
+from cambio.messages import Message, MessageError
+from cambio.messages.wire import decode, topic_of
+
+from . import transport
+from .params import Param, ParamError, resolve_params
+from .registry import EVENTS_TOPIC
+
+MALFORMED_LOG_INTERVAL_S = 5.0
+MAX_DISPATCH_PER_PASS = 1000
+MAX_POLL_S = 0.1
+
+
+@dataclasses.dataclass(frozen=True)
+class Latest:
+    """Keep only the newest ``n`` messages (``Latest(1)`` for images and other sensor data)."""
+
+    n: int = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class KeepAll:
+    """Deliver every message, in order (bounded only by ZeroMQ's high-water mark)."""
+
+
+QueuePolicy = Latest | KeepAll
+
+
+@dataclasses.dataclass
+class TopicStats:
+    received: int = 0
+    delivered: int = 0
+    dropped_by_queue: int = 0
+    malformed: int = 0
+    malformed_unlogged: int = 0
+    last_malformed_log: float = 0.0
+    last_error: str = ""
+
+
+@dataclasses.dataclass
+class Subscription:
+    topic: str
+    msg_type: type[Message] | None
+    callback: Callable[[Any], None]
+    policy: QueuePolicy
+    pending: collections.deque
+    stats: TopicStats
+
+
+@dataclasses.dataclass
+class _Timer:
+    period: float
+    callback: Callable[[], None]
+    due: float
+
+
+def master_endpoint(explicit: str | None = None) -> str:
+    """The registry endpoint: explicit, else ``$CAMBIO_MASTER``, else the default."""
+    return explicit or os.environ.get("CAMBIO_MASTER") or transport.DEFAULT_MASTER
+
+
+class Node:
+    """Base class of every node. Subclasses declare ``PARAMS`` and override the ``on_*`` hooks.
+
+    name: node name (unique in the graph); namespace: prefix of the node name and of every
+    topic it uses; remap: topic name → topic name, applied before the namespace.
+    """
+
+    PARAMS: tuple[Param, ...] = ()
+    TYPE: str = ""
+
+    def __init__(self, name: str, *, params: Mapping[str, Any] | None = None,
+                 namespace: str = "", remap: Mapping[str, str] | None = None,
+                 master: str | None = None, node_type: str = ""):
+        self.namespace = "/" + namespace.strip("/") if namespace.strip("/") else ""
+        self.name = f"{self.namespace.lstrip('/')}/{name}" if self.namespace else name
+        self.node_type = node_type or self.TYPE or type(self).__name__
+        self.params: dict[str, Any] = resolve_params(self.PARAMS, params or {})
+        self.remap = dict(remap or {})
+        self.master = master_endpoint(master)
+        self.log = logging.getLogger(self.name)
+        self.exit_code = 0
+        self._ctx = zmq.Context()
+        self._subs: dict[str, list[Subscription]] = {}
+        self._publishes: dict[str, str] = {}
+        self._seq: dict[str, int] = collections.defaultdict(int)
+        self._timers: list[_Timer] = []
+        self._shutdown_hooks: list[Callable[[], None]] = []
+        self._stop = False
+        self._started = False
+        self._closed = False
+        self._callback_errors: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ user API
+    def on_start(self) -> None:
+        """Called once, after the sockets are up and the node is registered."""
+
+    def on_shutdown(self) -> None:
+        """Called once on the way out (SIGINT, SIGTERM, request_shutdown, or an error)."""
+
+    def on_param_changed(self, name: str, value: Any) -> None:
+        """Called after ``cambio param set`` changed a parameter."""
+
+    def topic(self, name: str) -> str:
+        """The graph-wide name of ``name`` for this node (remap, then namespace)."""
+        name = self.remap.get(name, name)
+        return f"{self.namespace}{name}" if self.namespace else name
+
+    def publish(self, topic: str, msg: Message) -> None:
+        """Publish ``msg`` on ``topic``; fills in the header's seq and (if unset) stamp."""
+        full = self.topic(topic)
+        if full not in self._publishes:
+            self.advertise(topic, type(msg))
+        self._seq[full] += 1
+        msg.stamped(self._seq[full])
+        self._publisher.send(full, msg)
+
+    def advertise(self, topic: str, msg_type: type[Message]) -> None:
+        """Declare a published topic ahead of the first message (shows in ``topic list``)."""
+        self._publishes[self.topic(topic)] = msg_type.SCHEMA
+        if self._started:
+            self._register()
+
+    def subscribe(self, topic: str, msg_type: type[Message] | None,
+                  callback: Callable[[Any], None], queue: QueuePolicy = KeepAll()) -> Subscription:
+        """Call ``callback(msg)`` for messages on ``topic``; ``msg_type`` None accepts any
+        registered type. Messages of another type, or malformed, are dropped and counted."""
+        full = self.topic(topic)
+        maxlen = queue.n if isinstance(queue, Latest) else None
+        sub = Subscription(full, msg_type, callback, queue, collections.deque(maxlen=maxlen),
+                           TopicStats())
+        if full not in self._subs:
+            self._subscriber.subscribe(full)
+        self._subs.setdefault(full, []).append(sub)
+        if self._started:
+            self._register()
+        return sub
+
+    def timer(self, rate_hz: float, callback: Callable[[], None]) -> None:
+        """Call ``callback()`` ``rate_hz`` times a second (skipping ticks rather than bursting)."""
+        if not rate_hz > 0:
+            raise ValueError(f"timer rate must be > 0 Hz, got {rate_hz}")
+        self._timers.append(_Timer(1.0 / rate_hz, callback, time.monotonic() + 1.0 / rate_hz))
+
+    def add_shutdown_hook(self, hook: Callable[[], None]) -> None:
+        self._shutdown_hooks.append(hook)
+
+    def request_shutdown(self, exit_code: int = 0) -> None:
+        self.exit_code = exit_code
+        self._stop = True
+
+    def has_subscribers(self, topic: str) -> bool:
+        self._publisher.read_subscriptions()
+        return self._publisher.has_subscribers(self.topic(topic))
+
+    def now(self) -> float:
+        return time.time()
+
+    def stats(self) -> dict[str, dict[str, int]]:
+        out = {}
+        for topic, subs in self._subs.items():
+            s = subs[0].stats
+            out[topic] = {"received": s.received, "delivered": s.delivered,
+                          "dropped_by_queue": sum(x.stats.dropped_by_queue for x in subs),
+                          "malformed": s.malformed}
+        return out
+
+    # ------------------------------------------------------------------ lifecycle
+    def run(self) -> int:
+        """Start, loop until shutdown is requested (or SIGINT/SIGTERM), shut down; exit code."""
+        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            self.start()
+            while not self._stop:
+                self.spin_once(MAX_POLL_S)
+        except Exception:
+            self.log.exception("node failed")
+            self.exit_code = self.exit_code or 1
+        finally:
+            self.close()
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        return self.exit_code
+
+    def start(self) -> None:
+        """Open sockets, register with the graph, run ``on_start``."""
+        self._publisher = transport.Publisher(self._ctx)
+        self._subscriber = transport.Subscriber(self._ctx)
+        self._control = transport.Replier(self._ctx)
+        self._events = self._ctx.socket(zmq.SUB)
+        self._events.setsockopt(zmq.LINGER, 0)
+        self._events.setsockopt(zmq.SUBSCRIBE, EVENTS_TOPIC)
+        self._poller = zmq.Poller()
+        for sock in (self._subscriber.socket, self._events, self._control.socket,
+                     self._publisher.socket):
+            self._poller.register(sock, zmq.POLLIN)
+        reply = self._register(timeout_s=float(os.environ.get("CAMBIO_MASTER_TIMEOUT", "10")))
+        self._events.connect(reply["events"])
+        self._connect_peers(reply["nodes"])
+        self.on_start()
+        self._started = True
+        self._register()
+
+    def close(self) -> None:
+        """Run shutdown hooks, unregister, close sockets. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        for hook in [self.on_shutdown, *self._shutdown_hooks]:
+            try:
+                hook()
+            except Exception:
+                self.log.exception("shutdown hook %s failed", getattr(hook, "__name__", hook))
+        if hasattr(self, "_publisher"):
+            with contextlib.suppress(transport.RequestTimeout):
+                transport.request(self._ctx, self.master, {"op": "unregister", "name": self.name},
+                                  timeout_s=0.5)
+            for closable in (self._publisher, self._subscriber, self._control):
+                closable.close()
+            self._events.close(linger=0)
+        self._ctx.term()
+
+    def spin_once(self, timeout_s: float = MAX_POLL_S) -> None:
+        """Wait up to ``timeout_s`` for events, then handle everything that is ready."""
+        now = time.monotonic()
+        if self._timers:
+            timeout_s = min(timeout_s, max(0.0, min(t.due for t in self._timers) - now))
+        if any(s.pending for subs in self._subs.values() for s in subs):
+            timeout_s = 0.0
+        ready = dict(self._poller.poll(int(timeout_s * 1000)))
+        if self._events in ready:
+            self._read_events()
+        if self._control.socket in ready:
+            self._control.serve_pending(self._handle_control)
+        if self._publisher.socket in ready:
+            self._publisher.read_subscriptions()
+        if self._subscriber.socket in ready:
+            self._queue_incoming()
+        self._dispatch()
+        self._run_timers()
+
+    # ------------------------------------------------------------------ internals
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        self.log.info("received %s, shutting down", signal.Signals(signum).name)
+        self._stop = True
+
+    def _register(self, timeout_s: float = 2.0) -> dict:
+        entry = {"name": self.name, "pid": os.getpid(), "type": self.node_type,
+                 "pub": self._publisher.endpoint, "control": self._control.endpoint,
+                 "publishes": self._publishes,
+                 "subscribes": {t: (s[0].msg_type.SCHEMA if s[0].msg_type else "")
+                                for t, s in self._subs.items()}}
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                reply = transport.request(self._ctx, self.master, {"op": "register", "node": entry},
+                                          timeout_s=min(1.0, timeout_s))
+                break
+            except transport.RequestTimeout:
+                if time.monotonic() >= deadline:
+                    raise ConnectionError(
+                        f"no graph registry answers at {self.master}: start the graph with "
+                        "`cambio launch` (or `cambio master`), or set CAMBIO_MASTER") from None
+        if "error" in reply:
+            raise ConnectionError(f"registry refused node {self.name!r}: {reply['error']}")
+        return reply
+
+    def _read_events(self) -> None:
+        table = None
+        while self._events.poll(0):
+            frames = self._events.recv_multipart()
+            if len(frames) == 2:
+                table = transport._unpack(frames[1])
+        if isinstance(table, dict):
+            self._connect_peers(table)
+
+    def _connect_peers(self, table: dict) -> None:
+        self.graph = table
+        endpoints = {e["pub"] for e in table.values() if isinstance(e, dict) and e.get("pub")}
+        self._subscriber.connect_to(endpoints)
+
+    def _queue_incoming(self) -> None:
+        for frames in self._subscriber.drain():
+            subs = self._subs.get(topic_of(frames[0].bytes))
+            if not subs:
+                continue
+            subs[0].stats.received += 1
+            for sub in subs:
+                if sub.pending.maxlen is not None and len(sub.pending) == sub.pending.maxlen:
+                    sub.stats.dropped_by_queue += 1
+                sub.pending.append(frames)
+
+    def _dispatch(self) -> None:
+        for subs in list(self._subs.values()):
+            for sub in subs:
+                for _ in range(min(len(sub.pending), MAX_DISPATCH_PER_PASS)):
+                    frames = sub.pending.popleft()
+                    try:
+                        _, msg = decode(frames, sub.msg_type)
+                    except MessageError as exc:
+                        self._count_malformed(sub, exc)
+                        continue
+                    sub.stats.delivered += 1
+                    self._call(sub.callback, msg)
+
+    def _count_malformed(self, sub: Subscription, exc: MessageError) -> None:
+        stats = sub.stats
+        stats.malformed += 1
+        stats.malformed_unlogged += 1
+        stats.last_error = str(exc)
+        now = time.monotonic()
+        if now - stats.last_malformed_log >= MALFORMED_LOG_INTERVAL_S:
+            self.log.warning("dropped %d malformed message(s) on %s (total %d); last: %s",
+                             stats.malformed_unlogged, sub.topic, stats.malformed, exc)
+            stats.malformed_unlogged = 0
+            stats.last_malformed_log = now
+
+    def _run_timers(self) -> None:
+        now = time.monotonic()
+        for timer in self._timers:
+            if now >= timer.due:
+                timer.due += timer.period
+                if timer.due < now:
+                    timer.due = now + timer.period
+                self._call(timer.callback)
+
+    def _call(self, callback: Callable[..., None], *args: Any) -> None:
+        try:
+            callback(*args)
+        except Exception:
+            key = getattr(callback, "__qualname__", repr(callback))
+            now = time.monotonic()
+            if now - self._callback_errors.get(key, -1e9) >= MALFORMED_LOG_INTERVAL_S:
+                self.log.exception("callback %s raised", key)
+                self._callback_errors[key] = now
+
+    def _handle_control(self, req: dict) -> dict:
+        op = req.get("op")
+        declared = {p.name: p for p in self.PARAMS}
+        if op == "list_params":
+            return {"params": {n: {"value": self.params[n], "type": p.type.__name__, "doc": p.doc}
+                               for n, p in declared.items()}}
+        if op in ("get_param", "set_param"):
+            name = req.get("name")
+            if name not in declared:
+                return {"error": f"node {self.name!r} has no parameter {name!r} "
+                                 f"(known: {sorted(declared)})"}
+            if op == "set_param":
+                try:
+                    self.params[name] = declared[name].coerce(req.get("value"))
+                except ParamError as exc:
+                    return {"error": str(exc)}
+                self._call(self.on_param_changed, name, self.params[name])
+            return {"value": self.params[name]}
+        if op == "info":
+            return {"name": self.name, "type": self.node_type, "publishes": self._publishes,
+                    "subscribes": list(self._subs), "stats": self.stats()}
+        return {"error": f"unknown op {op!r}"}

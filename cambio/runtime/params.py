@@ -1,0 +1,99 @@
+"""Typed node parameters and node-type lookup.
+
+A node class declares ``PARAMS = (Param(...), ...)``. Values come, in increasing priority, from
+the declared default, the launch file, and the command line (``name:=value``); each is coerced
+and checked once by :meth:`Param.coerce`, whose error names the parameter and what it expected.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import importlib
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import yaml
+
+_TYPE_NAMES = {bool: "a bool", int: "an int", float: "a number", str: "a string", list: "a list"}
+
+
+class ParamError(ValueError):
+    """A parameter value that does not fit its declaration (or an unknown parameter)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Param:
+    """One parameter: ``name``, ``type`` (bool, int, float, str or list), ``default``, ``doc``;
+    optional ``choices`` and inclusive ``min``/``max`` for numbers."""
+
+    name: str
+    type: type
+    default: Any
+    doc: str = ""
+    choices: tuple[Any, ...] | None = None
+    min: float | None = None
+    max: float | None = None
+
+    def coerce(self, value: Any) -> Any:
+        """The value converted to this parameter's type; strings (from ``name:=value``) are
+        parsed as YAML scalars first. Raises :class:`ParamError`."""
+        if isinstance(value, str) and self.type is not str:
+            with contextlib.suppress(yaml.YAMLError):
+                value = yaml.safe_load(value) if value.strip() else value
+        out = self._convert(value)
+        if self.choices is not None and out not in self.choices:
+            raise ParamError(f"parameter {self.name!r}: {out!r} is not one of {list(self.choices)}")
+        if self.min is not None and out < self.min or self.max is not None and out > self.max:
+            raise ParamError(f"parameter {self.name!r}: {out!r} is outside [{self.min}, {self.max}]")
+        return out
+
+    def _convert(self, value: Any) -> Any:
+        t = self.type
+        ok = (
+            (t is bool and isinstance(value, bool))
+            or (t is int and isinstance(value, int) and not isinstance(value, bool))
+            or (t is float and isinstance(value, int | float) and not isinstance(value, bool))
+            or (t is list and isinstance(value, list))
+        )
+        if t is str and isinstance(value, str | int | float) and not isinstance(value, bool):
+            return str(value)
+        if not ok:
+            raise ParamError(f"parameter {self.name!r}: expected {_TYPE_NAMES.get(t, t.__name__)}, "
+                             f"got {value!r}")
+        return float(value) if t is float else value
+
+
+def resolve_params(declared: Iterable[Param], *layers: Mapping[str, Any]) -> dict[str, Any]:
+    """Defaults overridden by each mapping in turn; unknown names raise :class:`ParamError`."""
+    by_name = {p.name: p for p in declared}
+    values = {name: p.default for name, p in by_name.items()}
+    for layer in layers:
+        for name, value in layer.items():
+            if name not in by_name:
+                raise ParamError(f"unknown parameter {name!r} (known: {sorted(by_name)})")
+            values[name] = by_name[name].coerce(value)
+    return values
+
+
+class NodeTypeError(LookupError):
+    """A node type that names no importable node class."""
+
+
+def resolve_node_class(type_name: str) -> type:
+    """The class for a node type: a key of ``cambio.nodes.NODE_TYPES`` or ``"module:Class"``."""
+    from cambio.nodes import NODE_TYPES
+
+    target = NODE_TYPES.get(type_name, type_name)
+    if ":" not in target:
+        raise NodeTypeError(f"unknown node type {type_name!r} (known: {sorted(NODE_TYPES)}, or "
+                            "'package.module:Class')")
+    module_name, _, attr = target.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise NodeTypeError(f"node type {type_name!r}: cannot import {module_name} ({exc})") from exc
+    cls = getattr(module, attr, None)
+    if not isinstance(cls, type):
+        raise NodeTypeError(f"node type {type_name!r}: {module_name} has no class {attr!r}")
+    return cls

@@ -1,0 +1,66 @@
+"""Run one node in this process: ``python -m cambio.runtime.run --type T --name N ...``.
+
+This is what the launcher starts for every node; ``cambio run`` is the same by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+
+from .params import NodeTypeError, ParamError, resolve_node_class
+
+
+def configure_logging(level: str = "INFO") -> None:
+    logging.basicConfig(stream=sys.stderr, level=getattr(logging, level.upper(), logging.INFO),
+                        format="%(asctime)s.%(msecs)03d %(levelname)-5s %(name)s: %(message)s",
+                        datefmt="%H:%M:%S")
+
+
+def parse_assignments(items: list[str]) -> dict[str, str]:
+    """``["a:=1", "b:=x"]`` → ``{"a": "1", "b": "x"}``; raises ValueError on other forms."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition(":=")
+        if not sep or not name:
+            raise ValueError(f"expected name:=value, got {item!r}")
+        out[name] = value
+    return out
+
+
+def add_node_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--type", required=True, help="node type (see NODE_TYPES) or module:Class")
+    parser.add_argument("--name", help="node name (default: the type)")
+    parser.add_argument("--namespace", default="", help="prefix of the node and its topics")
+    parser.add_argument("--params", default="{}", help="parameters as a JSON map")
+    parser.add_argument("--remap", default="{}", help="topic remaps as a JSON map")
+    parser.add_argument("--master", help="registry endpoint (default $CAMBIO_MASTER)")
+    parser.add_argument("--log-level", default="INFO")
+    parser.add_argument("assignments", nargs="*", metavar="name:=value",
+                        help="parameter overrides (highest priority)")
+
+
+def run_node(args: argparse.Namespace) -> int:
+    configure_logging(args.log_level)
+    log = logging.getLogger("cambio.run")
+    try:
+        cls = resolve_node_class(args.type)
+        params = {**json.loads(args.params), **parse_assignments(args.assignments)}
+        node = cls(args.name or args.type, params=params, namespace=args.namespace,
+                   remap=json.loads(args.remap), master=args.master, node_type=args.type)
+    except (NodeTypeError, ParamError, ValueError) as exc:
+        log.error("cannot start node %s: %s", args.name or args.type, exc)
+        return 2
+    return node.run()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m cambio.runtime.run", description=__doc__)
+    add_node_arguments(parser)
+    return run_node(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

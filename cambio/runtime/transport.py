@@ -1,0 +1,152 @@
+"""One small class per socket role. The frames on the wire are defined in
+:mod:`cambio.messages.wire`; control requests (registry, parameters) are single msgpack maps.
+
+- :class:`Publisher`: an XPUB socket a node binds; data goes straight to the subscribers
+  connected to it (no broker on the data path). XPUB lets it see who subscribed to what.
+- :class:`Subscriber`: a SUB socket that connects to every publisher in the graph; ZeroMQ
+  filters by topic on the publisher's side, so only subscribed topics cross the link.
+- :class:`Replier`: a ROUTER socket answering request maps (registry, node control).
+- :func:`request`: one request/reply exchange with a timeout, on a fresh REQ socket.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgpack
+import zmq
+
+from cambio.messages import Message
+from cambio.messages.wire import encode, topic_frame
+
+LOOPBACK = "tcp://127.0.0.1"
+DEFAULT_MASTER = f"{LOOPBACK}:11311"
+HWM = 1000
+
+
+def _pack(obj: Any) -> bytes:
+    return msgpack.packb(obj, use_bin_type=True)
+
+
+def _unpack(data: bytes) -> Any:
+    return msgpack.unpackb(data, raw=False)
+
+
+class Publisher:
+    """Binds an ephemeral loopback port; ``endpoint`` is what subscribers connect to."""
+
+    def __init__(self, ctx: zmq.Context, host: str = LOOPBACK):
+        self.socket = ctx.socket(zmq.XPUB)
+        self.socket.setsockopt(zmq.SNDHWM, HWM)
+        self.socket.setsockopt(zmq.XPUB_VERBOSE, 1)
+        self.socket.setsockopt(zmq.LINGER, 0)
+        self.socket.bind(f"{host}:*")
+        self.endpoint: str = self.socket.getsockopt_string(zmq.LAST_ENDPOINT)
+        self._subscriptions: dict[bytes, int] = {}
+
+    def send(self, topic: str, msg: Message) -> None:
+        """Send without blocking; at the high-water mark ZeroMQ drops for that subscriber."""
+        self.socket.send_multipart(encode(topic, msg), copy=False)
+
+    def send_frames(self, frames: list[Any]) -> None:
+        self.socket.send_multipart(frames, copy=False)
+
+    def read_subscriptions(self) -> None:
+        """Account for the (un)subscribe notifications that subscribers sent."""
+        while self.socket.poll(0):
+            note = self.socket.recv()
+            if not note:
+                continue
+            count = self._subscriptions.get(note[1:], 0) + (1 if note[0] == 1 else -1)
+            if count > 0:
+                self._subscriptions[note[1:]] = count
+            else:
+                self._subscriptions.pop(note[1:], None)
+
+    def has_subscribers(self, topic: str) -> bool:
+        return topic_frame(topic) in self._subscriptions
+
+    def close(self) -> None:
+        self.socket.close(linger=0)
+
+
+class Subscriber:
+    """One SUB socket for all of a node's subscriptions."""
+
+    def __init__(self, ctx: zmq.Context):
+        self.socket = ctx.socket(zmq.SUB)
+        self.socket.setsockopt(zmq.RCVHWM, HWM)
+        self.socket.setsockopt(zmq.LINGER, 0)
+        self.connected: set[str] = set()
+
+    def subscribe(self, topic: str) -> None:
+        self.socket.setsockopt(zmq.SUBSCRIBE, topic_frame(topic))
+
+    def unsubscribe(self, topic: str) -> None:
+        self.socket.setsockopt(zmq.UNSUBSCRIBE, topic_frame(topic))
+
+    def connect_to(self, endpoints: set[str]) -> None:
+        """Connect to exactly these publisher endpoints (disconnecting gone ones)."""
+        for ep in self.connected - endpoints:
+            self.socket.disconnect(ep)
+        for ep in endpoints - self.connected:
+            self.socket.connect(ep)
+        self.connected = set(endpoints)
+
+    def drain(self, limit: int = 10_000) -> list[list[zmq.Frame]]:
+        """Every message waiting now (up to ``limit``), without blocking."""
+        out = []
+        while len(out) < limit:
+            try:
+                out.append(self.socket.recv_multipart(zmq.NOBLOCK, copy=False))
+            except zmq.Again:
+                break
+        return out
+
+    def close(self) -> None:
+        self.socket.close(linger=0)
+
+
+class Replier:
+    """A ROUTER socket answering msgpack request maps with a handler's reply map."""
+
+    def __init__(self, ctx: zmq.Context, endpoint: str | None = None):
+        self.socket = ctx.socket(zmq.ROUTER)
+        self.socket.setsockopt(zmq.LINGER, 0)
+        self.socket.bind(endpoint or f"{LOOPBACK}:*")
+        self.endpoint: str = self.socket.getsockopt_string(zmq.LAST_ENDPOINT)
+
+    def serve_pending(self, handler: Any) -> None:
+        """Answer every waiting request with ``handler(request: dict) -> dict``."""
+        while self.socket.poll(0):
+            frames = self.socket.recv_multipart()
+            if len(frames) < 3:
+                continue
+            try:
+                req = _unpack(frames[-1])
+                reply = handler(req) if isinstance(req, dict) else {"error": "request is not a map"}
+            except Exception as exc:  # a bad request must never take the server down
+                reply = {"error": f"{type(exc).__name__}: {exc}"}
+            self.socket.send_multipart([*frames[:-1], _pack(reply)])
+
+    def close(self) -> None:
+        self.socket.close(linger=0)
+
+
+class RequestTimeout(TimeoutError):
+    """No reply from an endpoint in time."""
+
+
+def request(ctx: zmq.Context, endpoint: str, payload: dict, timeout_s: float = 2.0) -> dict:
+    """Send ``payload`` to ``endpoint`` and return its reply; raises :class:`RequestTimeout`."""
+    sock = ctx.socket(zmq.REQ)
+    sock.setsockopt(zmq.LINGER, 0)
+    try:
+        sock.connect(endpoint)
+        sock.send(_pack(payload))
+        if not sock.poll(int(timeout_s * 1000)):
+            raise RequestTimeout(f"no reply from {endpoint} within {timeout_s:g} s")
+        reply = _unpack(sock.recv())
+        return reply if isinstance(reply, dict) else {"error": "reply is not a map"}
+    finally:
+        sock.close(linger=0)
