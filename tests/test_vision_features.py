@@ -1,0 +1,121 @@
+"""The six Gaussian-derivative kernels of thesis §5.3 and the feature vector."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cambio.vision import features as ft
+
+SIGMA = 1.7
+A = -1 / (2 * SIGMA**2)
+LAM = 1 / (SIGMA * math.sqrt(2 * math.pi))
+
+# eq. 5.3–5.5 written out, one scalar at a time
+EQ = {
+    "g0x": lambda x, y: LAM * math.exp(A * x * x),
+    "g0y": lambda x, y: LAM * math.exp(A * y * y),
+    "g1x": lambda x, y: 2 * A * LAM * math.exp(A * (x * x + y * y)) * x,
+    "g1y": lambda x, y: 2 * A * LAM * math.exp(A * (x * x + y * y)) * y,
+    "g2x": lambda x, y: 2 * A * LAM * math.exp(A * (x * x + y * y)) * (2 * A * x * x + 1),
+    "g2y": lambda x, y: 2 * A * LAM * math.exp(A * (x * x + y * y)) * (2 * A * y * y + 1),
+}
+POINTS = [(0, 0), (1, 0), (0, 1), (-2, 1), (3, -3), (2, 3), (-3, 0), (1, -1)]
+
+
+@pytest.mark.parametrize("name", ft.KERNEL_NAMES)
+def test_kernels_equal_the_equations(name):
+    k = ft.EQ_KERNELS[ft.KERNEL_NAMES.index(name)]
+    assert k.shape == (7, 7)
+    for x, y in POINTS:
+        assert k[y + 3, x + 3] == pytest.approx(EQ[name](x, y), rel=1e-12, abs=1e-15)
+
+
+def test_order_one_is_antisymmetric_with_zero_sum():
+    for name, flip in (("g1x", lambda k: k[:, ::-1]), ("g1y", lambda k: k[::-1, :])):
+        for kernels in (ft.EQ_KERNELS, ft.KERNELS):
+            k = kernels[ft.KERNEL_NAMES.index(name)]
+            np.testing.assert_allclose(flip(k), -k, atol=1e-15)
+            assert abs(k.sum()) < 1e-12
+            assert np.any(k != 0)
+
+
+def test_truncated_order_two_does_not_sum_to_zero_until_its_mean_is_removed():
+    for name in ("g2x", "g2y"):
+        i = ft.KERNEL_NAMES.index(name)
+        assert abs(ft.EQ_KERNELS[i].sum()) > 0.1
+        assert abs(ft.KERNELS[i].sum()) < 1e-12
+
+
+def test_applied_kernels_are_the_equations_times_documented_gains():
+    for i, name in enumerate(ft.KERNEL_NAMES):
+        eq, k = ft.EQ_KERNELS[i], ft.KERNELS[i]
+        if name.startswith("g2"):
+            eq = eq - eq.mean()
+        ratio = k[eq != 0] / eq[eq != 0]
+        np.testing.assert_allclose(ratio, ratio[0], rtol=1e-12)
+
+
+def response(image: np.ndarray) -> dict[str, float]:
+    """Each kernel's response at the centre of a 32×32 image."""
+    maps = ft.feature_maps(image)
+    return dict(zip(ft.KERNEL_NAMES, maps[:, 13, 13], strict=True))
+
+
+def test_documented_gains_on_flat_ramp_and_parabola_images():
+    v, u = np.mgrid[0:32, 0:32].astype(float)
+    flat = response(np.full((32, 32), 0.25))
+    assert flat["g0x"] == pytest.approx(0.25) and flat["g0y"] == pytest.approx(0.25)
+    for name in ("g1x", "g1y", "g2x", "g2y"):
+        assert flat[name] == pytest.approx(0.0, abs=1e-6)
+    ramp = response(0.01 * u)  # slope 0.01 grey levels per pixel to the right
+    assert ramp["g1x"] == pytest.approx(0.01, rel=1e-4)
+    assert ramp["g1y"] == pytest.approx(0.0, abs=1e-7)
+    down = response(0.02 * v)  # brighter downwards: positive y slope
+    assert down["g1y"] == pytest.approx(0.02, rel=1e-4)
+    parabola = response(0.001 * (v - 13) ** 2 / 2)
+    assert parabola["g2y"] == pytest.approx(0.001, rel=1e-3)
+
+
+def test_feature_maps_are_the_valid_convolution():
+    rng = np.random.default_rng(3)
+    img = rng.random((12, 12))
+    maps = ft.feature_maps(img)
+    assert maps.shape == (6, 6, 6)
+    for k in range(6):
+        for i, j in ((0, 0), (2, 5), (5, 1)):
+            # convolution: out(p) = Σ_q kernel(q) · img(p − q)
+            patch = img[i : i + 7, j : j + 7][::-1, ::-1]
+            assert maps[k, i, j] == pytest.approx(np.sum(ft.KERNELS[k] * patch), rel=1e-5)
+
+
+def test_layout_is_stable_and_matches_the_vector():
+    assert len(ft.LAYOUT) == 96 and len(set(ft.LAYOUT)) == 96
+    assert ft.LAYOUT[:4] == ("left/L0/g0x/mean", "left/L0/g0x/var", "left/L0/g0y/mean",
+                             "left/L0/g0y/var")
+    assert ft.LAYOUT[12] == "left/L1/g0x/mean"
+    assert ft.LAYOUT[48] == "right/L0/g0x/mean"
+    assert ft.LAYOUT[-1] == "right/L3/g2y/var"
+    rng = np.random.default_rng(0)
+    fovea = rng.random((2, 4, 32, 32)).astype(np.float32)
+    fovea[1, 2] = 0.5  # right eye, level 2: uniform
+    vec = ft.feature_vector(fovea)
+    assert vec.shape == (96,) and vec.dtype == np.float32
+    entry = dict(zip(ft.LAYOUT, vec, strict=True))
+    assert entry["right/L2/g0x/mean"] == pytest.approx(0.5)
+    assert entry["right/L2/g0x/var"] == pytest.approx(0.0, abs=1e-9)
+    assert entry["right/L2/g1y/mean"] == pytest.approx(0.0, abs=1e-6)
+    maps = ft.feature_maps(fovea)
+    assert entry["left/L1/g2x/var"] == pytest.approx(maps[0, 1, 4].var(), rel=1e-4)
+    assert entry["right/L3/g1x/mean"] == pytest.approx(maps[1, 3, 2].mean(), abs=1e-6)
+
+
+def test_bad_inputs_are_named():
+    with pytest.raises(ValueError, match="order"):
+        ft.eq_kernel(3, "x", 0, 0)
+    with pytest.raises(ValueError, match="direction"):
+        ft.eq_kernel(1, "z", 0, 0)
+    with pytest.raises(ValueError, match="fovea"):
+        ft.feature_vector(np.zeros((4, 32, 32)))
+    with pytest.raises(ValueError, match="at least 7"):
+        ft.feature_maps(np.zeros((5, 5)))
