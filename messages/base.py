@@ -78,6 +78,15 @@ class Struct:
     def from_fields(cls, data: Any, *, topic: str = "", path: str = "") -> Struct:
         return _build(cls, data, topic=topic, path=path)
 
+    def validate(self, topic: str = "") -> None:
+        """Check every field against its annotation (raises :class:`FieldTypeError`)."""
+        hints = _hints(type(self))
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            _check(hints[f.name], value, f.metadata.get("array"), topic=topic, path=f.name)
+            if isinstance(value, Struct):
+                value.validate(topic)
+
 
 @dataclasses.dataclass
 class Header(Struct):

@@ -129,8 +129,10 @@ class Node:
         return f"{self.namespace}{name}" if self.namespace else name
 
     def publish(self, topic: str, msg: Message) -> None:
-        """Publish ``msg`` on ``topic``; fills in the header's seq and (if unset) stamp."""
+        """Publish ``msg`` on ``topic``; fills in the header's seq and (if unset) stamp.
+        A message whose fields do not match its type raises FieldTypeError here."""
         full = self.topic(topic)
+        msg.validate(full)
         if full not in self._publishes:
             self.advertise(topic, type(msg))
         self._seq[full] += 1
@@ -195,6 +197,9 @@ class Node:
             self.start()
             while not self._stop:
                 self.spin_once(MAX_POLL_S)
+        except ConnectionError as exc:
+            self.log.error("%s", exc)
+            self.exit_code = self.exit_code or 1
         except Exception:
             self.log.exception("node failed")
             self.exit_code = self.exit_code or 1

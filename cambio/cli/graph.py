@@ -1,0 +1,271 @@
+"""Introspection verbs against a running graph: ``node``, ``topic``, ``param``, ``master``.
+
+Every verb finds the graph through its registry (``--master`` or ``$CAMBIO_MASTER``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import sys
+import time
+import typing
+from typing import Any
+
+import numpy as np
+import yaml
+
+from cambio.messages import Message, MessageError, message_type
+from cambio.runtime import GraphClient, Registry, master_endpoint
+from cambio.runtime.transport import RequestTimeout
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    def verb(parent: argparse._SubParsersAction, name: str, func: Any, help: str) -> Any:
+        p = parent.add_parser(name, help=help, description=help)
+        p.add_argument("--master", help="registry endpoint (default $CAMBIO_MASTER or "
+                                        "tcp://127.0.0.1:11311)")
+        p.set_defaults(func=func)
+        return p
+
+    master = sub.add_parser("master", help="serve a graph registry (for nodes started by hand)",
+                            description="Serve a graph registry until Ctrl-C.")
+    master.add_argument("--master", help="endpoint to serve on")
+    master.set_defaults(func=serve_master)
+
+    node = sub.add_parser("node", help="nodes of a running graph", description="Nodes of a "
+                          "running graph.").add_subparsers(dest="action", required=True)
+    verb(node, "list", node_list, "list the nodes (name, type, pid)")
+    verb(node, "info", node_info, "what a node publishes, subscribes and has counted").add_argument(
+        "name")
+
+    topic = sub.add_parser("topic", help="topics of a running graph", description="Topics of a "
+                           "running graph.").add_subparsers(dest="action", required=True)
+    verb(topic, "list", topic_list, "list topics with their type, publishers and subscribers")
+    echo = verb(topic, "echo", topic_echo, "print messages of a topic (arrays summarised)")
+    echo.add_argument("topic")
+    echo.add_argument("-n", "--count", type=int, default=0, help="stop after N messages")
+    echo.add_argument("--timeout", type=float, default=0.0, help="give up after S seconds")
+    hz = verb(topic, "hz", topic_hz, "measure the publish rate of a topic")
+    hz.add_argument("topic")
+    hz.add_argument("--window", type=int, default=100, help="messages in the rate window")
+    hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds")
+    pub = verb(topic, "pub", topic_pub, "publish a message given as YAML fields")
+    pub.add_argument("topic")
+    pub.add_argument("fields", help="the message fields as YAML, e.g. '{value: 3, text: hi}'")
+    pub.add_argument("--type", help="message type (default: the topic's type in the graph)")
+    pub.add_argument("--rate", type=float, default=0.0, help="repeat at this rate (Hz)")
+    pub.add_argument("--times", type=int, default=1, help="how many messages (with --rate)")
+    pub.add_argument("--wait", type=float, default=5.0, help="seconds to wait for a subscriber")
+
+    param = sub.add_parser("param", help="parameters of a running node", description="Get or "
+                           "set a running node's parameters.").add_subparsers(dest="action",
+                                                                              required=True)
+    verb(param, "list", param_list, "list a node's parameters").add_argument("node")
+    get = verb(param, "get", param_get, "print a parameter's value")
+    get.add_argument("node")
+    get.add_argument("name")
+    put = verb(param, "set", param_set, "set a parameter (value parsed as YAML)")
+    put.add_argument("node")
+    put.add_argument("name")
+    put.add_argument("value")
+
+
+def _fail(message: str) -> int:
+    print(f"cambio: {message}", file=sys.stderr)
+    return 1
+
+
+def _client(args: argparse.Namespace) -> GraphClient:
+    return GraphClient(master=master_endpoint(args.master))
+
+
+def _guard(func: Any) -> Any:
+    """Turn the graph's expected failures into one clear line and exit status 1."""
+    def wrapper(args: argparse.Namespace) -> int:
+        try:
+            return func(args)
+        except (ConnectionError, RequestTimeout, LookupError, MessageError, TimeoutError) as exc:
+            return _fail(str(exc))
+    wrapper.__name__ = func.__name__
+    return wrapper
+
+
+def serve_master(args: argparse.Namespace) -> int:
+    endpoint = master_endpoint(args.master)
+    print(f"registry on {endpoint}", flush=True)
+    try:
+        Registry(endpoint).serve_forever()
+    except OSError as exc:
+        return _fail(str(exc))
+    return 0
+
+
+@_guard
+def node_list(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        for name, entry in sorted(c.graph_nodes().items()):
+            print(f"{name}  type={entry.get('type')}  pid={entry.get('pid')}")
+    return 0
+
+
+@_guard
+def node_info(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        info = c.node_request(args.name, {"op": "info"})
+    print(yaml.safe_dump(info, sort_keys=False), end="")
+    return 0
+
+
+def _topics(nodes: dict[str, dict]) -> dict[str, dict[str, Any]]:
+    topics: dict[str, dict[str, Any]] = {}
+    for name, entry in nodes.items():
+        for role, key in (("publishers", "publishes"), ("subscribers", "subscribes")):
+            for topic, schema in (entry.get(key) or {}).items():
+                t = topics.setdefault(topic, {"type": "", "publishers": [], "subscribers": []})
+                t[role].append(name)
+                t["type"] = t["type"] or schema
+    return topics
+
+
+@_guard
+def topic_list(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        topics = _topics(c.graph_nodes())
+    for topic, t in sorted(topics.items()):
+        print(f"{topic}  [{t['type'] or '?'}]  publishers: {', '.join(t['publishers']) or '-'}  "
+              f"subscribers: {', '.join(t['subscribers']) or '-'}")
+    return 0
+
+
+def summarise(value: Any) -> Any:
+    """A message's fields as plain data, each array replaced by a one-line summary."""
+    if isinstance(value, np.ndarray):
+        if value.size and np.issubdtype(value.dtype, np.number):
+            finite = value[np.isfinite(value)] if value.dtype.kind == "f" else value
+            lo, hi = (finite.min(), finite.max()) if finite.size else (np.nan, np.nan)
+            return f"<array shape={list(value.shape)} dtype={value.dtype} min={lo:.6g} max={hi:.6g}>"
+        return f"<array shape={list(value.shape)} dtype={value.dtype}>"
+    if dataclasses.is_dataclass(value):
+        return {f.name: summarise(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, list | tuple):
+        return [summarise(v) for v in value]
+    if isinstance(value, dict):
+        return {k: summarise(v) for k, v in value.items()}
+    return value
+
+
+@_guard
+def topic_echo(args: argparse.Namespace) -> int:
+    shown = 0
+    deadline = time.monotonic() + args.timeout if args.timeout else None
+    with _client(args) as c:
+        c.subscribe(args.topic)
+        while not args.count or shown < args.count:
+            if deadline is not None and time.monotonic() > deadline:
+                return 0 if shown else _fail(f"no message on {args.topic} within {args.timeout:g} s")
+            c.spin_once(0.05)
+            box = c.inbox[args.topic]
+            while box and (not args.count or shown < args.count):
+                msg = box.popleft()
+                print(f"--- {msg.SCHEMA}")
+                print(yaml.safe_dump(summarise(msg), sort_keys=False, width=100), end="",
+                      flush=True)
+                shown += 1
+    return 0
+
+
+@_guard
+def topic_hz(args: argparse.Namespace) -> int:
+    stamps: list[float] = []
+    start = time.monotonic()
+    last_print = start
+    with _client(args) as c:
+        c.subscribe(args.topic, callback=lambda msg: stamps.append(msg.header.stamp))
+        while not args.duration or time.monotonic() - start < args.duration:
+            c.spin_once(0.05)
+            del stamps[:-args.window - 1]
+            if time.monotonic() - last_print >= 1.0:
+                last_print = time.monotonic()
+                print(_rate_line(stamps), flush=True)
+    if len(stamps) < 2:
+        return _fail(f"fewer than 2 messages on {args.topic}")
+    return 0
+
+
+def _rate_line(stamps: list[float]) -> str:
+    if len(stamps) < 2:
+        return "no new messages"
+    gaps = np.diff(stamps)
+    return (f"average rate: {1.0 / gaps.mean():.3f} Hz  min: {gaps.min():.4f} s  "
+            f"max: {gaps.max():.4f} s  std dev: {statistics.pstdev(gaps):.5f} s  "
+            f"window: {len(stamps)}")
+
+
+def _topic_type(c: GraphClient, topic: str) -> type[Message]:
+    t = _topics(c.graph_nodes()).get(c.topic(topic))
+    if not t or not t["type"]:
+        raise LookupError(f"the graph does not know the type of {topic}: give --type")
+    return message_type(t["type"])
+
+
+def build_message(cls: type[Message], fields: Any) -> Message:
+    """A message from YAML-parsed fields; lists become arrays for array fields."""
+    if not isinstance(fields, dict):
+        raise MessageError(f"fields must be a mapping, got {type(fields).__name__}")
+    hints = typing.get_type_hints(cls)
+    data = dict(fields)
+    for f in dataclasses.fields(cls):
+        if hints[f.name] is np.ndarray and f.name in data:
+            spec = f.metadata.get("array")
+            data[f.name] = np.asarray(data[f.name], dtype=spec.dtype if spec and spec.dtype else None)
+    return cls.from_fields(data)
+
+
+@_guard
+def topic_pub(args: argparse.Namespace) -> int:
+    try:
+        fields = yaml.safe_load(args.fields)
+    except yaml.YAMLError as exc:
+        return _fail(f"fields are not valid YAML: {exc}")
+    with _client(args) as c:
+        cls = message_type(args.type) if args.type else _topic_type(c, args.topic)
+        msg = build_message(cls, fields if fields is not None else {})
+        c.wait_for_subscribers(args.topic, timeout=args.wait)
+        for i in range(max(1, args.times if args.rate else 1)):
+            if i:
+                c.spin_for(1.0 / args.rate)
+            msg.header.stamp = 0.0
+            c.publish(args.topic, msg)
+        c.spin_for(0.1)  # let ZeroMQ flush before the socket closes
+    return 0
+
+
+def _param_reply(reply: dict) -> int:
+    if "error" in reply:
+        return _fail(reply["error"])
+    value = reply.get("value", reply.get("params"))
+    print(value if isinstance(value, str | int | float | bool) else
+          yaml.safe_dump(value, sort_keys=False).strip())
+    return 0
+
+
+@_guard
+def param_list(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        return _param_reply(c.node_request(args.node, {"op": "list_params"}))
+
+
+@_guard
+def param_get(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        return _param_reply(c.node_request(args.node, {"op": "get_param", "name": args.name}))
+
+
+@_guard
+def param_set(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        return _param_reply(c.node_request(args.node, {"op": "set_param", "name": args.name,
+                                                       "value": args.value}))
+

@@ -1,0 +1,581 @@
+"""Launch descriptions: the YAML launch file, as data, checked before anything starts.
+
+A launch file (``launch/demo.yaml`` is an example; the format is documented in
+``docs/launch.md``)::
+
+    arguments:
+      - {name: rate_hz, default: 10, description: "publish rate (Hz)"}
+      - {name: robot, description: "no default: must be given as robot:=NAME"}
+    namespace: ""                 # optional prefix of every node below (and its topics)
+    nodes:
+      - name: counter
+        type: demo_counter        # key of cambio.nodes.NODE_TYPES, or "package.module:Class"
+        parameters: {rate_hz: $(arg rate_hz)}
+        respawn: {delay_s: 1.0, max_retries: 3}   # optional; max_retries null = no limit
+        required: false           # optional: when it ends for good, the graph shuts down
+        remap: {/demo/count: /demo/ticks}         # optional: topic as the node names it -> new
+        namespace: left           # optional: nests under the file's namespace
+    include:
+      - {file: other.yaml, arguments: {x: "1"}, namespace: robot2}
+
+Names: a node's full name is its namespace (without the leading slash), a slash and its name:
+``robot2/counter``. Every topic a node uses is remapped first, then prefixed with the node's
+namespace: ``/demo/count`` → ``/robot2/demo/count``. Namespaces always nest (include, file,
+node, in that order).
+
+``$(arg NAME)`` is replaced in every string value of ``nodes``, ``include`` and ``namespace``.
+As a whole value it becomes the argument's value itself (a YAML default keeps its type; a
+command-line value stays a string, which the parameter's declaration then coerces); inside a
+longer string it is interpolated as text.
+
+Every error found is reported at once, as a :class:`LaunchError` whose lines name the file,
+the key path (``nodes[2].respawn.delay_s``) and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import re
+from collections.abc import Hashable, Iterable, Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cambio.runtime.node import Node
+from cambio.runtime.params import ParamError, resolve_node_class, resolve_params
+
+PACKAGE = "cambio.launch"
+NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+TOPIC_RE = re.compile(r"(/[A-Za-z0-9_]+)+")
+SUBST_RE = re.compile(r"\$\(([^()]*)\)")
+
+FILE_KEYS = ("arguments", "namespace", "nodes", "include")
+NODE_KEYS = ("name", "type", "parameters", "respawn", "required", "remap", "namespace")
+ARGUMENT_KEYS = ("name", "default", "description")
+RESPAWN_KEYS = ("delay_s", "max_retries")
+INCLUDE_KEYS = ("file", "arguments", "namespace")
+VALUE_TYPES = (str, int, float, bool, list)
+
+
+# ---------------------------------------------------------------------------- data
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """One thing wrong with a launch file: where (file, key path) and what was expected."""
+
+    file: str
+    key: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.file}: {self.key}: {self.message}" if self.key else f"{self.file}: {self.message}"
+
+
+class LaunchError(Exception):
+    """A launch that cannot go ahead; ``problems`` lists every fault found in the files."""
+
+    def __init__(self, problems: Iterable[Problem] | str):
+        self.problems: tuple[Problem, ...] = () if isinstance(problems, str) else tuple(problems)
+        super().__init__(problems if isinstance(problems, str) else
+                         "\n".join(str(p) for p in self.problems))
+
+
+@dataclasses.dataclass(frozen=True)
+class Argument:
+    """A launch argument, set on the command line as ``name:=value``."""
+
+    name: str
+    default: Any = None
+    description: str = ""
+    required: bool = False  # True when the file gives no default
+
+
+@dataclasses.dataclass(frozen=True)
+class Respawn:
+    """Restart a node ``delay_s`` seconds after it exits, at most ``max_retries`` times
+    (None: no limit)."""
+
+    delay_s: float = 1.0
+    max_retries: int | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeDescription:
+    """One node to run as its own process. ``parameters`` holds the launch file's values,
+    already coerced to their declared types; ``origin`` says where it was declared."""
+
+    name: str
+    type: str
+    namespace: str = ""
+    parameters: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    respawn: Respawn | None = None
+    required: bool = False
+    remap: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    origin: str = ""
+
+    @property
+    def full_name(self) -> str:
+        """The name the node has in the graph: ``ns/sub/name`` (or just ``name``)."""
+        return f"{self.namespace.strip('/')}/{self.name}" if self.namespace else self.name
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"name": self.full_name, "type": self.type}
+        if self.namespace:
+            out["namespace"] = self.namespace
+        out["parameters"] = dict(self.parameters)
+        if self.respawn:
+            out["respawn"] = dataclasses.asdict(self.respawn)
+        out["required"] = self.required
+        if self.remap:
+            out["remap"] = dict(self.remap)
+        out["from"] = self.origin
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class LaunchDescription:
+    """A whole graph: every node of the file and of its includes, arguments resolved."""
+
+    file: str
+    arguments: tuple[Argument, ...]
+    values: Mapping[str, Any]
+    nodes: tuple[NodeDescription, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"file": self.file, "arguments": dict(self.values),
+                "nodes": [n.to_dict() for n in self.nodes]}
+
+
+# ---------------------------------------------------------------------------- public API
+def find_launch_file(name: str | Path, base: Path | None = None) -> Path:
+    """The launch file ``name``: a path (relative to ``base``, default the working
+    directory), else a packaged launch file by bare name (``demo`` or ``demo.yaml``)."""
+    path = Path(name)
+    candidate = (base / path) if base is not None and not path.is_absolute() else path
+    if candidate.is_file():
+        return candidate.resolve()
+    if len(path.parts) == 1:
+        packaged = package_dir() / (path.name if path.suffix else f"{path.name}.yaml")
+        if packaged.is_file():
+            return packaged.resolve()
+    raise FileNotFoundError(f"no launch file {str(name)!r} (looked for {candidate} and among the "
+                            f"packaged launch files: {', '.join(packaged_launch_files())})")
+
+
+def package_dir() -> Path:
+    """The folder of the packaged launch files (``cambio.launch``)."""
+    return Path(str(resources.files(PACKAGE)))
+
+
+def packaged_launch_files() -> list[str]:
+    """Bare names of the packaged launch files (those with a ``nodes`` or ``include`` key)."""
+    names = []
+    for path in sorted(package_dir().glob("*.yaml")):
+        try:
+            doc = yaml.safe_load(path.read_text())
+        except (OSError, yaml.YAMLError):
+            continue
+        if isinstance(doc, dict) and ("nodes" in doc or "include" in doc):
+            names.append(path.stem)
+    return names
+
+
+def load_launch(file: str | Path, overrides: Mapping[str, str] | None = None) -> LaunchDescription:
+    """Read, check and resolve ``file`` with the command-line ``name:=value`` ``overrides``;
+    raises :class:`LaunchError` listing every problem found (nothing has started yet)."""
+    try:
+        path = find_launch_file(file)
+    except FileNotFoundError as exc:
+        raise LaunchError(str(exc)) from None
+    loader = _Loader()
+    arguments, values = loader.load(path, dict(overrides or {}), namespace="", stack=(),
+                                    origin=None)
+    loader.check_unique_names()
+    if loader.problems:
+        raise LaunchError(loader.problems)
+    return LaunchDescription(_display(path), tuple(arguments), values, tuple(loader.nodes))
+
+
+def launch_arguments(file: str | Path) -> tuple[Argument, ...]:
+    """The arguments ``file`` declares (for help texts); raises :class:`LaunchError`."""
+    try:
+        path = find_launch_file(file)
+    except FileNotFoundError as exc:
+        raise LaunchError(str(exc)) from None
+    loader = _Loader()
+    doc = loader.read(path)
+    arguments = loader.arguments(_display(path), doc.get("arguments") if doc else None)
+    if loader.problems:
+        raise LaunchError(loader.problems)
+    return tuple(arguments)
+
+
+# ---------------------------------------------------------------------------- loading
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that rejects a key given twice in one mapping."""
+
+
+def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node)
+        if isinstance(key, Hashable) and key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"key {key!r} is given twice", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _display(path: Path) -> str:
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Origin:
+    """Where an included file's arguments come from: ``file``'s ``include[i]`` entry."""
+
+    file: str
+    key: str
+
+
+class _Loader:
+    """Walks a launch file and its includes, collecting nodes and problems."""
+
+    def __init__(self) -> None:
+        self.problems: list[Problem] = []
+        self.nodes: list[NodeDescription] = []
+
+    def report(self, file: str, key: str, message: str) -> None:
+        self.problems.append(Problem(file, key, message))
+
+    # -- one file
+    def read(self, path: Path) -> dict | None:
+        file = _display(path)
+        try:
+            doc = yaml.load(path.read_text(), Loader=_StrictLoader)
+        except OSError as exc:
+            self.report(file, "", f"cannot read the file ({exc.strerror})")
+            return None
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f"line {mark.line + 1}" if mark is not None else ""
+            self.report(file, where, f"not valid YAML: {getattr(exc, 'problem', None) or exc}")
+            return None
+        if not isinstance(doc, dict):
+            self.report(file, "", "expected a mapping with the keys "
+                        f"{', '.join(FILE_KEYS)}; got {_kind(doc)}")
+            return None
+        self.unknown_keys(file, "", doc, FILE_KEYS)
+        return doc
+
+    def load(self, path: Path, given: dict[str, Any], namespace: str, stack: tuple[Path, ...],
+             origin: _Origin | None) -> tuple[list[Argument], dict[str, Any]]:
+        file = _display(path)
+        doc = self.read(path)
+        if doc is None:
+            return [], {}
+        arguments = self.arguments(file, doc.get("arguments"))
+        values = self.bind(file, arguments, given, origin)
+        subst = _Substituter(self, file, values)
+        own_ns = self.namespace(file, "namespace", subst.apply(doc.get("namespace", ""), "namespace"))
+        namespace = _join(namespace, own_ns)
+        for i, entry in enumerate(self.sequence(file, "nodes", doc.get("nodes"))):
+            node = self.node(file, f"nodes[{i}]", subst.apply(entry, f"nodes[{i}]"), namespace)
+            if node is not None:
+                self.nodes.append(node)
+        for i, entry in enumerate(self.sequence(file, "include", doc.get("include"))):
+            key = f"include[{i}]"
+            self.include(path, key, subst.apply(entry, key), namespace, (*stack, path))
+        return arguments, values
+
+    def arguments(self, file: str, raw: Any) -> list[Argument]:
+        out: list[Argument] = []
+        for i, entry in enumerate(self.sequence(file, "arguments", raw)):
+            key = f"arguments[{i}]"
+            if not self.mapping(file, key, entry, ARGUMENT_KEYS, required=("name",)):
+                continue
+            name = self.name(file, f"{key}.name", entry["name"])
+            description = entry.get("description", "")
+            if not isinstance(description, str):
+                self.report(file, f"{key}.description", f"expected a string, got {_kind(description)}")
+            has_default = "default" in entry
+            default = entry.get("default")
+            if has_default and not isinstance(default, VALUE_TYPES):
+                self.report(file, f"{key}.default", "expected a string, number, bool or list "
+                            f"(leave the key out to make the argument required), got {_kind(default)}")
+            if name is None:
+                continue
+            if any(a.name == name for a in out):
+                self.report(file, f"{key}.name", f"argument {name!r} is declared twice")
+                continue
+            out.append(Argument(name, default, str(description), required=not has_default))
+        return out
+
+    def bind(self, file: str, arguments: list[Argument], given: dict[str, Any],
+             origin: _Origin | None) -> dict[str, Any]:
+        """Argument values: given ones over defaults; unknown or missing ones reported."""
+        declared = {a.name: a for a in arguments}
+        for name in given:
+            if name not in declared:
+                where = ("given on the command line" if origin is None
+                         else f"given by {origin.file} {origin.key}")
+                self.report(*self._given_at(file, origin, name),
+                            f"{file} has no argument {name!r} ({where}); declared: "
+                            f"{_names(declared)}{_suggest(name, declared)}")
+        values = {}
+        for i, arg in enumerate(arguments):
+            if arg.name in given:
+                values[arg.name] = given[arg.name]
+            elif not arg.required:
+                values[arg.name] = arg.default
+            elif origin is None:
+                self.report(file, f"arguments[{i}]", f"argument {arg.name!r} has no default: "
+                            f"give it on the command line as {arg.name}:=VALUE")
+            else:
+                self.report(origin.file, f"{origin.key}.arguments", f"missing argument "
+                            f"{arg.name!r} of {file} (it has no default)")
+        return values
+
+    @staticmethod
+    def _given_at(file: str, origin: _Origin | None, name: str) -> tuple[str, str]:
+        return (file, "arguments") if origin is None else (origin.file, f"{origin.key}.arguments.{name}")
+
+    def node(self, file: str, key: str, entry: Any, namespace: str) -> NodeDescription | None:
+        if not self.mapping(file, key, entry, NODE_KEYS, required=("name", "type")):
+            return None
+        name = self.name(file, f"{key}.name", entry["name"])
+        node_type = entry["type"]
+        params = self.parameters(file, key, node_type, entry.get("parameters", {}))
+        respawn = self.respawn(file, f"{key}.respawn", entry.get("respawn"))
+        required = _scalar(entry.get("required", False))
+        if not isinstance(required, bool):
+            self.report(file, f"{key}.required", f"expected true or false, got {required!r}")
+        remap = self.remap(file, f"{key}.remap", entry.get("remap", {}))
+        own_ns = self.namespace(file, f"{key}.namespace", entry.get("namespace", ""))
+        if name is None or params is None or remap is None or not isinstance(required, bool):
+            return None
+        return NodeDescription(name, node_type, _join(namespace, own_ns), params, respawn,
+                               required, remap, origin=f"{file} {key}")
+
+    def parameters(self, file: str, key: str, node_type: Any, raw: Any) -> dict[str, Any] | None:
+        if not isinstance(node_type, str) or not node_type:
+            self.report(file, f"{key}.type", f"expected a node type name, got {_kind(node_type)}")
+            return None
+        try:
+            cls = resolve_node_class(node_type)
+        except Exception as exc:  # a node module that fails to import is reported, not raised
+            self.report(file, f"{key}.type", str(exc))
+            return None
+        if not (isinstance(cls, type) and issubclass(cls, Node)):
+            self.report(file, f"{key}.type", f"{node_type!r} names {cls!r}, which is not a "
+                        "cambio.runtime.Node")
+            return None
+        if not isinstance(raw, dict):
+            self.report(file, f"{key}.parameters", f"expected a mapping name -> value, got {_kind(raw)}")
+            return None
+        declared = getattr(cls, "PARAMS", ())
+        out = {}
+        for name, value in raw.items():
+            try:
+                out[name] = resolve_params(declared, {name: value})[name]
+            except ParamError as exc:
+                self.report(file, f"{key}.parameters.{name}", f"{exc} (node type {node_type!r})")
+        return out if len(out) == len(raw) else None
+
+    def respawn(self, file: str, key: str, raw: Any) -> Respawn | None:
+        if raw is None:
+            return None
+        if not self.mapping(file, key, raw, RESPAWN_KEYS):
+            return None
+        delay = _scalar(raw.get("delay_s", Respawn.delay_s))
+        retries = _scalar(raw.get("max_retries"))
+        ok = True
+        if not _is_number(delay) or delay < 0:
+            self.report(file, f"{key}.delay_s", f"expected a number of seconds >= 0, got {delay!r}")
+            ok = False
+        if retries is not None and (not _is_int(retries) or retries < 0):
+            self.report(file, f"{key}.max_retries",
+                        f"expected an integer >= 0 (or null for no limit), got {retries!r}")
+            ok = False
+        return Respawn(float(delay), retries) if ok else None
+
+    def remap(self, file: str, key: str, raw: Any) -> dict[str, str] | None:
+        if not isinstance(raw, dict):
+            self.report(file, key, f"expected a mapping topic -> topic, got {_kind(raw)}")
+            return None
+        ok = True
+        for src, dst in raw.items():
+            for what, topic in (("key", src), ("value", dst)):
+                if not isinstance(topic, str) or not TOPIC_RE.fullmatch(topic):
+                    self.report(file, f"{key}.{src}", f"expected a topic name like "
+                                f"/demo/count as the {what}, got {topic!r}")
+                    ok = False
+        return dict(raw) if ok else None
+
+    def include(self, parent: Path, key: str, entry: Any, namespace: str,
+                stack: tuple[Path, ...]) -> None:
+        file = _display(parent)
+        if not self.mapping(file, key, entry, INCLUDE_KEYS, required=("file",)):
+            return
+        target = entry["file"]
+        if not isinstance(target, str) or not target:
+            self.report(file, f"{key}.file", f"expected a launch file name, got {_kind(target)}")
+            return
+        try:
+            path = find_launch_file(target, base=parent.parent)
+        except FileNotFoundError as exc:
+            self.report(file, f"{key}.file", str(exc))
+            return
+        if path in stack:
+            chain = " -> ".join(_display(p) for p in (*stack, path))
+            self.report(file, f"{key}.file", f"include cycle: {chain}")
+            return
+        given = entry.get("arguments", {})
+        if not isinstance(given, dict):
+            self.report(file, f"{key}.arguments", f"expected a mapping name -> value, got {_kind(given)}")
+            return
+        own_ns = self.namespace(file, f"{key}.namespace", entry.get("namespace", ""))
+        self.load(path, given, _join(namespace, own_ns), stack, _Origin(file, key))
+
+    def check_unique_names(self) -> None:
+        first: dict[str, NodeDescription] = {}
+        for node in self.nodes:
+            if node.full_name in first:
+                file, _, key = node.origin.rpartition(" ")
+                self.report(file, f"{key}.name", f"duplicate node name {node.full_name!r} "
+                            f"(also {first[node.full_name].origin}); give it another name or "
+                            "a namespace")
+            else:
+                first[node.full_name] = node
+
+    # -- shapes
+    def sequence(self, file: str, key: str, raw: Any) -> list:
+        if raw is None:
+            return []
+        if not isinstance(raw, list):
+            self.report(file, key, f"expected a list, got {_kind(raw)}")
+            return []
+        return raw
+
+    def mapping(self, file: str, key: str, raw: Any, allowed: tuple[str, ...],
+                required: tuple[str, ...] = ()) -> bool:
+        if not isinstance(raw, dict):
+            self.report(file, key, f"expected a mapping with the keys {', '.join(allowed)}; "
+                        f"got {_kind(raw)}")
+            return False
+        ok = self.unknown_keys(file, key, raw, allowed)
+        for name in required:
+            if name not in raw:
+                self.report(file, key, f"missing key {name!r}")
+                ok = False
+        return ok
+
+    def unknown_keys(self, file: str, key: str, raw: dict, allowed: tuple[str, ...]) -> bool:
+        ok = True
+        for name in raw:
+            if name not in allowed:
+                path = f"{key}.{name}" if key else str(name)
+                self.report(file, path, f"unknown key; expected one of: {', '.join(allowed)}"
+                            f"{_suggest(str(name), allowed)}")
+                ok = False
+        return ok
+
+    def name(self, file: str, key: str, raw: Any) -> str | None:
+        if isinstance(raw, str) and NAME_RE.fullmatch(raw):
+            return raw
+        self.report(file, key, "expected a name of letters, digits and '_' starting with a "
+                    f"letter, got {raw!r}")
+        return None
+
+    def namespace(self, file: str, key: str, raw: Any) -> str:
+        """``raw`` as ``/a/b`` ("" for none); reports a malformed one."""
+        if raw is None or raw == "":
+            return ""
+        parts = raw.strip("/").split("/") if isinstance(raw, str) else None
+        if parts is None or not all(NAME_RE.fullmatch(p) for p in parts):
+            self.report(file, key, f"expected a namespace like 'robot' or 'robot/left', got {raw!r}")
+            return ""
+        return "/" + "/".join(parts)
+
+
+class _Substituter:
+    """Replaces ``$(arg NAME)`` in the string values of one file."""
+
+    def __init__(self, loader: _Loader, file: str, values: Mapping[str, Any]):
+        self.loader, self.file, self.values = loader, file, values
+
+    def apply(self, value: Any, key: str) -> Any:
+        if isinstance(value, dict):
+            return {k: self.apply(v, f"{key}.{k}") for k, v in value.items()}
+        if isinstance(value, list):
+            return [self.apply(v, f"{key}[{i}]") for i, v in enumerate(value)]
+        if not isinstance(value, str) or "$(" not in value:
+            return value
+        whole = SUBST_RE.fullmatch(value)
+        if whole:
+            return self.lookup(whole.group(1), key, value)
+        if "$(" in SUBST_RE.sub("", value):
+            self.loader.report(self.file, key, f"unterminated substitution in {value!r}; "
+                               "expected $(arg NAME)")
+            return value
+        return SUBST_RE.sub(lambda m: _text(self.lookup(m.group(1), key, value)), value)
+
+    def lookup(self, body: str, key: str, value: str) -> Any:
+        words = body.split()
+        if len(words) != 2 or words[0] != "arg":
+            self.loader.report(self.file, key, f"unknown substitution $({body}) in {value!r}; "
+                               "expected $(arg NAME)")
+            return ""
+        if words[1] not in self.values:
+            self.loader.report(self.file, key, f"$(arg {words[1]}): no such argument; declared: "
+                               f"{_names(self.values)}{_suggest(words[1], self.values)}")
+            return ""
+        return self.values[words[1]]
+
+
+# ---------------------------------------------------------------------------- small helpers
+def _join(namespace: str, child: str) -> str:
+    return f"{namespace}{child}" if child else namespace
+
+
+def _scalar(value: Any) -> Any:
+    """A substituted string (``"true"``, ``"1.5"``) read as the YAML scalar it spells."""
+    if isinstance(value, str) and value.strip():
+        try:
+            return yaml.safe_load(value)
+        except yaml.YAMLError:
+            return value
+    return value
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _text(value: Any) -> str:
+    return ("true" if value else "false") if isinstance(value, bool) else str(value)
+
+
+def _kind(value: Any) -> str:
+    return "nothing" if value is None else f"{type(value).__name__} {value!r}"
+
+
+def _names(names: Iterable[str]) -> str:
+    return ", ".join(sorted(names)) or "(none)"
+
+
+def _suggest(name: str, known: Iterable[str]) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""

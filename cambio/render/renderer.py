@@ -1,0 +1,272 @@
+"""Headless OpenGL rendering of a scene with moderngl (EGL; Mesa's llvmpipe on a CPU).
+
+One GL context per process, shared by every :class:`Renderer`. Each render returns the colour
+image (H×W×3 uint8, row 0 at the top) and the depth image (H×W float32: metres along the
+optical axis, ``inf`` on background), linearized from the depth buffer with the camera's
+near/far planes. Lighting: one directional light plus ambient, per fragment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from cambio.camera import DEFAULT_FAR, DEFAULT_NEAR, camera_info, look_at
+from cambio.kinematics import (
+    JOINT_NAMES,
+    HeadDescription,
+    eye_poses,
+    neck_pose,
+    optical_pose,
+    trans,
+)
+from cambio.messages import CameraInfo
+
+from . import mesh as meshes
+from .scene import AvatarSpec, Scene
+
+_VERTEX = """
+#version 330
+uniform mat4 u_mvp;
+uniform mat3 u_normal;
+in vec3 in_pos;
+in vec3 in_normal;
+out vec3 v_normal;
+out vec3 v_local;
+void main() {
+    gl_Position = u_mvp * vec4(in_pos, 1.0);
+    v_normal = u_normal * in_normal;
+    v_local = in_pos;
+}
+"""
+
+# u_eye = 1 paints an eyeball: pupil and iris around its local +x axis (the optical axis)
+_FRAGMENT = """
+#version 330
+uniform vec3 u_color;
+uniform vec3 u_iris;
+uniform int u_eye;
+uniform vec3 u_light;
+uniform float u_ambient;
+in vec3 v_normal;
+in vec3 v_local;
+out vec4 f_color;
+void main() {
+    vec3 albedo = u_color;
+    if (u_eye == 1) {
+        float c = normalize(v_local).x;
+        albedo = c > 0.975 ? vec3(0.02) : (c > 0.87 ? u_iris : vec3(0.96));
+    }
+    float diffuse = max(dot(normalize(v_normal), u_light), 0.0);
+    f_color = vec4(albedo * (u_ambient + (1.0 - u_ambient) * diffuse), 1.0);
+}
+"""
+
+EYE_RADIUS = 0.012
+"""Radius (m) of an avatar's eyeball."""
+PUPIL_COS = 0.975
+"""Cosine of the pupil's angular radius seen from the eyeball's centre."""
+
+_CONTEXT = None
+
+
+def shared_context():
+    """The process' headless GL context (created on first use)."""
+    global _CONTEXT
+    if _CONTEXT is None:
+        import moderngl
+
+        try:
+            _CONTEXT = moderngl.create_standalone_context(backend="egl", require=330)
+        except Exception as exc:  # moderngl raises plain Exception when EGL is missing
+            raise RuntimeError(
+                "cannot create a headless OpenGL 3.3 context through EGL "
+                f"({exc}); install Mesa's EGL and DRI drivers (Debian/Ubuntu: libegl1 "
+                "libgl1-mesa-dri), which render on the CPU when there is no GPU") from exc
+    return _CONTEXT
+
+
+@dataclasses.dataclass
+class _Item:
+    """One draw call: a mesh at world_T_object ``model`` with a colour."""
+
+    mesh: str
+    model: np.ndarray
+    color: tuple[float, float, float]
+    eye: bool = False
+    iris: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def gl_projection(camera: CameraInfo) -> np.ndarray:
+    """clip_T_optical: maps the optical frame (z forward, y down) to GL clip space so that the
+    framebuffer, read bottom-up and flipped, matches the camera's pixel grid."""
+    w, h, n, f = camera.width, camera.height, camera.near, camera.far
+    return np.array([
+        [2.0 * camera.fx / w, 0.0, 2.0 * camera.cx / w - 1.0, 0.0],
+        [0.0, -2.0 * camera.fy / h, 1.0 - 2.0 * camera.cy / h, 0.0],
+        [0.0, 0.0, (f + n) / (f - n), -2.0 * f * n / (f - n)],
+        [0.0, 0.0, 1.0, 0.0]])
+
+
+def linear_depth(window_depth: np.ndarray, near: float, far: float) -> np.ndarray:
+    """Depth-buffer values in [0, 1] to metres along the optical axis; 1 (cleared) -> inf."""
+    d = window_depth.astype(np.float64)
+    z = (far * near) / (far - d * (far - near))
+    return np.where(d >= 1.0, np.inf, z).astype(np.float32)
+
+
+def avatar_parts(head: HeadDescription, joints: Mapping[str, float], base: np.ndarray,
+                 color: tuple[float, float, float],
+                 iris: tuple[float, float, float]) -> list[_Item]:
+    """Torso, neck, head shell and the two eyeballs of a head at ``joints``."""
+    neck = neck_pose(head, joints, base)
+    ox, _, oz = head.tilt_axis_offset
+    half_width = max(0.075, max(abs(y) for y in head.eye_y.values()) + 0.04)
+    shell = neck @ trans(ox - 0.085, 0.0, oz) @ np.diag([0.09, half_width, 0.115, 1.0])
+    clothes = (0.3, 0.32, 0.4)
+    items = [_Item("avatar_torso", base @ trans(-0.01, 0.0, -0.32), clothes),
+             _Item("avatar_neck", neck @ trans(0.0, 0.0, -0.06), color),
+             _Item("avatar_shell", shell, color)]
+    scale = np.diag([EYE_RADIUS, EYE_RADIUS, EYE_RADIUS, 1.0])
+    for pose in eye_poses(head, joints, base).values():
+        items.append(_Item("avatar_eye", pose @ scale, (1.0, 1.0, 1.0), eye=True, iris=iris))
+    return items
+
+
+class Renderer:
+    """Renders a :class:`Scene` plus the agent's own head (at the world origin) and the scene's
+    avatars at their current joint positions.
+
+    The agent's own head shows only in cameras rendered with ``show_self=True`` (the overview):
+    its eye cameras sit inside its eyeballs.
+    """
+
+    def __init__(self, scene: Scene, head: HeadDescription | None = None,
+                 tol: float = meshes.DEFAULT_TOL):
+        self.scene = scene
+        self.head = head or HeadDescription()
+        self.joints: dict[str, float] = dict.fromkeys(JOINT_NAMES, 0.0)
+        self.avatar_joints = {a.name: dict(a.joints) for a in scene.avatars}
+        self.ctx = shared_context()
+        self.prog = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
+        self._vaos: dict[str, tuple] = {}
+        self._targets: dict[tuple[int, int], tuple] = {}
+        self._static: list[_Item] = []
+        for obj in scene.objects:
+            key = f"object:{obj.name}"
+            self._upload(key, meshes.primitive(obj.shape, obj.dims, tol))
+            self._static.append(_Item(key, obj.pose, obj.color))
+        self._upload("avatar_torso", meshes.box((0.2, 0.36, 0.4)))
+        self._upload("avatar_neck", meshes.cylinder(0.045, 0.12, tol=1e-3))
+        self._upload("avatar_shell", meshes.sphere(1.0, tol=1e-3 / 0.12))
+        self._upload("avatar_eye", meshes.sphere(1.0, tol=2e-4 / EYE_RADIUS))
+
+    # --- state -----------------------------------------------------------------------------
+
+    def set_joints(self, joints: Mapping[str, float], avatar: str | None = None) -> None:
+        """Set joint positions (rad) of the agent's head, or of the avatar named ``avatar``;
+        values are clamped to that head's limits, missing joints keep their value."""
+        if avatar is None:
+            head, target = self.head, self.joints
+        else:
+            if avatar not in self.avatar_joints:
+                raise KeyError(f"no avatar named {avatar!r} in the scene")
+            head, target = self.scene.avatar(avatar).head, self.avatar_joints[avatar]
+        for name, value in joints.items():
+            if name not in head.limits:
+                raise KeyError(f"unknown joint {name!r} (expected one of {list(JOINT_NAMES)})")
+            if math.isfinite(value):
+                target[name] = head.limits[name].clamp(float(value))
+
+    # --- cameras ---------------------------------------------------------------------------
+
+    def eye_cameras(self, width: int = 256, height: int = 256, fov_deg: float = 60.0,
+                    near: float = DEFAULT_NEAR, far: float = DEFAULT_FAR) -> dict[str, CameraInfo]:
+        """The agent's ``left`` and ``right`` eye cameras at the current joint positions."""
+        return {eye: camera_info(eye, width, height, fov_deg, optical_pose(pose), near, far)
+                for eye, pose in eye_poses(self.head, self.joints).items()}
+
+    def overview_camera(self, width: int | None = None, height: int | None = None,
+                        fov_deg: float | None = None, position=None, look_at_point=None,
+                        ) -> CameraInfo:
+        """The overview camera of the scene file, with any of its settings overridden."""
+        o = self.scene.overview
+        pose = look_at(o.position if position is None else position,
+                       o.look_at if look_at_point is None else look_at_point)
+        return camera_info("overview", width or o.width, height or o.height,
+                           fov_deg or o.fov_deg, pose, DEFAULT_NEAR, 50.0)
+
+    # --- drawing ---------------------------------------------------------------------------
+
+    def render(self, camera: CameraInfo, show_self: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """(colour H×W×3 uint8, depth H×W float32 m along the optical axis, inf = background)."""
+        fbo, color_rb, depth_tex = self._target(camera.width, camera.height)
+        fbo.use()
+        fbo.clear(*self.scene.background, 1.0, depth=1.0)
+        self.ctx.enable(self.ctx.DEPTH_TEST | self.ctx.CULL_FACE)
+        view_proj = gl_projection(camera) @ np.linalg.inv(camera.pose_matrix())
+        light = self.scene.light
+        direction = np.asarray(light.direction, dtype=float)
+        self.prog["u_light"].value = tuple(direction / np.linalg.norm(direction))
+        self.prog["u_ambient"].value = light.ambient
+        for item in self._items(show_self):
+            self._draw(item, view_proj)
+        rgb = np.frombuffer(fbo.read(components=3, alignment=1), np.uint8)
+        rgb = rgb.reshape(camera.height, camera.width, 3)[::-1]
+        window = np.frombuffer(depth_tex.read(alignment=1), np.float32)
+        window = window.reshape(camera.height, camera.width)[::-1]
+        return np.ascontiguousarray(rgb), linear_depth(window, camera.near, camera.far)
+
+    def release(self) -> None:
+        """Free this renderer's GPU objects (the shared context stays)."""
+        for vao, vbo, ibo in self._vaos.values():
+            vao.release()
+            vbo.release()
+            ibo.release()
+        for target in self._targets.values():
+            for obj in target:
+                obj.release()
+        self.prog.release()
+        self._vaos.clear()
+        self._targets.clear()
+
+    def _items(self, show_self: bool) -> list[_Item]:
+        items = list(self._static)
+        for av in self.scene.avatars:
+            items += self._avatar_items(av)
+        if show_self:
+            items += avatar_parts(self.head, self.joints, np.eye(4), (0.85, 0.68, 0.55),
+                                  (0.35, 0.25, 0.15))
+        return items
+
+    def _avatar_items(self, av: AvatarSpec) -> list[_Item]:
+        return avatar_parts(av.head, self.avatar_joints[av.name], av.base, av.color,
+                            av.iris_color)
+
+    def _draw(self, item: _Item, view_proj: np.ndarray) -> None:
+        vao = self._vaos[item.mesh][0]
+        normal = np.linalg.inv(item.model[:3, :3]).T
+        self.prog["u_mvp"].write((view_proj @ item.model).T.astype(np.float32).tobytes())
+        self.prog["u_normal"].write(normal.T.astype(np.float32).tobytes())
+        self.prog["u_color"].value = tuple(item.color)
+        self.prog["u_eye"].value = int(item.eye)
+        self.prog["u_iris"].value = tuple(item.iris)
+        vao.render()
+
+    def _upload(self, key: str, mesh: meshes.Mesh) -> None:
+        vbo = self.ctx.buffer(mesh.interleaved().tobytes())
+        ibo = self.ctx.buffer(mesh.triangles.astype(np.uint32).tobytes())
+        vao = self.ctx.vertex_array(self.prog, [(vbo, "3f 3f", "in_pos", "in_normal")], ibo,
+                                    index_element_size=4)
+        self._vaos[key] = (vao, vbo, ibo)
+
+    def _target(self, width: int, height: int) -> tuple:
+        key = (width, height)
+        if key not in self._targets:
+            color = self.ctx.renderbuffer(key, components=3)
+            depth = self.ctx.depth_texture(key)
+            self._targets[key] = (self.ctx.framebuffer([color], depth), color, depth)
+        return self._targets[key]

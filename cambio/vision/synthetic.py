@@ -1,0 +1,77 @@
+"""A ray-cast scene of textured spheres, for testing and benchmarking the disparity baseline.
+
+Stereo correlation needs surface texture, and the environment's renderer paints each object one
+flat colour; so the disparity tests and the benchmark see these spheres instead, ray-cast
+exactly in numpy (one ray per pixel centre, vectorized). Each sphere carries a grey-level
+texture that is a fixed function of the world point (a sum of 3-D sinusoids, so both eyes see
+the same pattern on the surface), over a uniform, texture-less background. Depth is metres
+along each camera's optical axis, ``inf`` on background, as in :class:`cambio.messages.Depth`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+from cambio.messages import CameraInfo
+
+BACKGROUND = 0.3
+"""Grey level of the background."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TexturedSphere:
+    """A sphere (centre in the world frame, radius; metres) with a sinusoidal texture of
+    spatial frequencies ``frequencies`` (rad/m) along directions drawn from ``seed``."""
+
+    center: tuple[float, float, float]
+    radius: float
+    seed: int = 0
+    frequencies: tuple[float, ...] = (25.0, 40.0, 60.0, 90.0, 130.0)
+
+    def intersect(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """Distance along each unit ray (…×3) from ``origin`` to the first hit; ``inf`` on a miss."""
+        oc = origin - np.asarray(self.center, dtype=float)
+        b = dirs @ oc
+        disc = b * b - (oc @ oc - self.radius**2)
+        t = -b - np.sqrt(np.maximum(disc, 0.0))
+        return np.where((disc >= 0.0) & (t > 0.0), t, np.inf)
+
+    def texture(self, points: np.ndarray) -> np.ndarray:
+        """Grey level in [0.1, 0.9] at world points (…×3)."""
+        rng = np.random.default_rng(self.seed)
+        axes = rng.normal(size=(len(self.frequencies), 3))
+        axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+        phases = rng.uniform(0.0, 2.0 * np.pi, len(self.frequencies))
+        waves = np.sin((points @ axes.T) * np.asarray(self.frequencies) + phases)
+        return 0.5 + 0.4 * waves.mean(axis=-1)
+
+
+def pixel_rays(camera: CameraInfo) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(origin, H×W×3 unit world directions, H×W optical-z of each unit direction) through the
+    centre of every pixel."""
+    v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(float) + 0.5
+    optical = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy,
+                        np.ones_like(u)], axis=-1)
+    norm = np.linalg.norm(optical, axis=-1)
+    pose = camera.pose_matrix()
+    dirs = (optical / norm[..., None]) @ pose[:3, :3].T
+    return pose[:3, 3], dirs, 1.0 / norm
+
+
+def render(camera: CameraInfo,
+           spheres: Sequence[TexturedSphere]) -> tuple[np.ndarray, np.ndarray]:
+    """Colour (H×W×3 uint8, grey) and depth (H×W float32, m along the optical axis)."""
+    origin, dirs, z_per_metre = pixel_rays(camera)
+    t = np.full(dirs.shape[:2], np.inf)
+    grey = np.full(dirs.shape[:2], BACKGROUND)
+    for sphere in spheres:
+        hit = sphere.intersect(origin, dirs)
+        nearer = hit < t
+        t = np.where(nearer, hit, t)
+        points = origin + dirs * np.where(np.isfinite(hit), hit, 0.0)[..., None]
+        grey = np.where(nearer, sphere.texture(points), grey)
+    image = np.repeat(np.round(grey * 255.0).astype(np.uint8)[..., None], 3, axis=-1)
+    return image, (t * z_per_metre).astype(np.float32)

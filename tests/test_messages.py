@@ -1,0 +1,156 @@
+"""The wire format: round trips of every graph message, and decode errors that name the
+topic and the field."""
+
+from __future__ import annotations
+
+import msgpack
+import numpy as np
+import pytest
+
+from cambio import messages as m
+from cambio.messages.wire import decode, encode
+
+
+def camera() -> m.CameraInfo:
+    return m.CameraInfo(name="left", width=256, height=256, fx=221.7, fy=221.7, cx=128.0,
+                        cy=128.0, near=0.05, far=20.0, pose=list(np.eye(4).ravel()))
+
+
+def samples() -> list[m.Message]:
+    return [
+        m.Image(camera=camera(), image=np.random.randint(0, 255, (256, 256, 3), np.uint8)),
+        m.Depth(camera=camera(), depth=np.full((256, 256), np.inf, np.float32)),
+        m.JointState(name=list(m.JOINT_NAMES), position=[0.1] * 5, velocity=[0.0] * 5),
+        m.AttentionRequest(kind="pixel", camera="left", pixel=[128.0, 100.0], request_id=4),
+        m.GazeTarget(point=[1.0, 0.2, 0.1], request=m.AttentionRequest(kind="object",
+                                                                       object="ball")),
+        m.GazeState(phase="fixated", fixation=[1.0, 0.0, 0.1], target=[1.0, 0.0, 0.1],
+                    eye_error={"left": 1e-5, "right": 2e-5}, vergence=0.06),
+        m.Fovea(images=np.zeros((2, 4, 32, 32), np.float32)),
+        m.Features(vector=np.arange(96, dtype=np.float32), layout=[f"f{i}" for i in range(96)]),
+        m.Recognition(label="ball", activation=0.9, learned=True),
+        m.Scene(objects=[m.SceneObject(name="ball", shape="sphere", position=[1, 0, 0],
+                                       size=[0.05])]),
+        m.Count(value=3, text="x"),
+        m.Array(data=np.arange(12, dtype=np.int16).reshape(3, 4)),
+    ]
+
+
+def wire(frames: list) -> list[bytes]:
+    """What a receiver gets: every frame as bytes."""
+    return [bytes(memoryview(f)) for f in frames]
+
+
+@pytest.mark.parametrize("msg", samples(), ids=lambda x: x.SCHEMA)
+def test_round_trip_keeps_values_shapes_and_dtypes(msg: m.Message) -> None:
+    msg.stamped(7)
+    topic, out = decode(wire(encode("/t", msg)))
+    assert topic == "/t"
+    assert type(out) is type(msg)
+    assert out.header == msg.header
+    for name, value in vars(msg).items():
+        got = getattr(out, name)
+        if isinstance(value, np.ndarray):
+            assert got.dtype == value.dtype and got.shape == value.shape
+            np.testing.assert_array_equal(got, value)
+        else:
+            assert got == value
+
+
+def test_arrays_travel_as_their_own_frames_without_copy() -> None:
+    img = np.zeros((256, 256, 3), np.uint8)
+    frames = encode("/env/left/image", m.Image(camera=camera(), image=img))
+    assert len(frames) == 3 and frames[0] == b"/env/left/image\0"
+    assert np.shares_memory(np.asarray(frames[2]), img)
+    assert len(frames[1]) < 1000  # the msgpack frame holds only the metadata
+
+
+def good_frames() -> list[bytes]:
+    msg = m.JointState(name=["a"], position=[1.0], velocity=[0.0])
+    msg.stamped(1)
+    return wire(encode("/head/joint_states", msg))
+
+
+def body_of(frames: list[bytes]) -> dict:
+    return msgpack.unpackb(frames[1])
+
+
+def with_body(frames: list[bytes], body: dict) -> list[bytes]:
+    return [frames[0], msgpack.packb(body), *frames[2:]]
+
+
+def test_wrong_field_type_names_topic_and_field() -> None:
+    frames = good_frames()
+    body = body_of(frames)
+    body["fields"]["position"] = ["high"]
+    with pytest.raises(m.FieldTypeError) as err:
+        decode(with_body(frames, body))
+    assert err.value.topic == "/head/joint_states" and err.value.field == "position[0]"
+    assert "/head/joint_states" in str(err.value) and "position[0]" in str(err.value)
+
+
+def test_missing_field_is_named() -> None:
+    frames = good_frames()
+    body = body_of(frames)
+    del body["fields"]["velocity"]
+    with pytest.raises(m.FieldTypeError, match="velocity") as err:
+        decode(with_body(frames, body))
+    assert err.value.field == "velocity"
+
+
+def test_unknown_field_is_named() -> None:
+    frames = good_frames()
+    body = body_of(frames)
+    body["fields"]["speed"] = 1
+    with pytest.raises(m.FieldTypeError) as err:
+        decode(with_body(frames, body))
+    assert err.value.field == "speed"
+
+
+def test_unknown_schema_version_is_rejected() -> None:
+    frames = good_frames()
+    body = body_of(frames)
+    body["fields"]["header"]["version"] = 99
+    with pytest.raises(m.SchemaVersionError) as err:
+        decode(with_body(frames, body))
+    assert err.value.field == "header.version" and "99" in str(err.value)
+
+
+def test_truncated_frames_are_rejected() -> None:
+    frames = wire(encode("/demo/array", m.Array(data=np.zeros((10, 10), np.float32))))
+    with pytest.raises(m.TruncatedMessageError) as err:
+        decode(frames[:2])
+    assert err.value.topic == "/demo/array" and err.value.field == "data"
+    with pytest.raises(m.TruncatedMessageError, match="bytes"):
+        decode([frames[0], frames[1], frames[2][:-4]])
+    with pytest.raises(m.TruncatedMessageError):
+        decode(frames[:1])
+
+
+def test_garbage_body_and_unknown_type() -> None:
+    with pytest.raises(m.MessageError, match="msgpack"):
+        decode([b"/x\0", b"\xc1\xc1\xc1"])
+    with pytest.raises(m.MessageError, match="unknown message type"):
+        decode([b"/x\0", msgpack.packb({"type": "nope/Nope", "fields": {}})])
+
+
+def test_decode_checks_the_expected_type() -> None:
+    with pytest.raises(m.FieldTypeError, match="cambio/Count"):
+        decode(good_frames(), m.Count)
+
+
+def test_array_dtype_is_checked() -> None:
+    msg = m.Image(camera=camera(), image=np.zeros((4, 4, 3), np.float32))
+    with pytest.raises(m.FieldTypeError, match="uint8") as err:
+        decode(wire(encode("/env/left/image", msg)))
+    assert err.value.field == "image"
+
+
+def test_validate_catches_a_bad_message_before_it_is_sent() -> None:
+    bad = m.Image(camera=camera(), image=np.zeros((4, 4), np.uint8))
+    with pytest.raises(m.FieldTypeError, match="3 dimensions") as err:
+        bad.validate("/env/left/image")
+    assert err.value.field == "image"
+    with pytest.raises(m.FieldTypeError) as err:
+        m.JointState(name=["a"], position=["x"], velocity=[]).validate()  # type: ignore[list-item]
+    assert err.value.field == "position[0]"

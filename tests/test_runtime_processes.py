@@ -1,0 +1,196 @@
+"""The runtime across real processes: nodes started by hand (`cambio run`) around a registry
+served by the test, talking peer to peer over ZeroMQ."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import msgpack
+import numpy as np
+import pytest
+import zmq
+
+from cambio.messages import Array, Count, encode
+from cambio.runtime import GraphClient, Latest, Registry
+from cambio.runtime.transport import Publisher, request
+
+
+def free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp://127.0.0.1:{s.getsockname()[1]}"
+
+
+class HandGraph:
+    """A registry in this process and nodes as child processes."""
+
+    def __init__(self) -> None:
+        self.master = free_endpoint()
+        self.registry = Registry(self.master)
+        self.registry.start()
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def run(self, node_type: str, name: str, *assignments: str) -> subprocess.Popen:
+        env = dict(os.environ, CAMBIO_MASTER=self.master)
+        proc = subprocess.Popen([sys.executable, "-m", "cambio.runtime.run", "--type", node_type,
+                                 "--name", name, *assignments], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.procs[name] = proc
+        return proc
+
+    def close(self) -> None:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in self.procs.values():
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        self.registry.stop()
+
+
+@pytest.fixture
+def graph() -> Iterator[HandGraph]:
+    g = HandGraph()
+    yield g
+    g.close()
+
+
+def test_small_and_large_messages_cross_processes_intact(graph: HandGraph) -> None:
+    graph.run("demo_counter", "counter", "rate_hz:=50", "text:=hello")
+    graph.run("demo_array", "camera", "rate_hz:=20", "shape:=[256, 256, 3]")
+    with GraphClient(master=graph.master) as c:
+        counts = [c.wait_for("/demo/count", timeout=15).value for _ in range(5)]
+        assert counts == sorted(counts) and len(set(counts)) == 5
+        frame = c.wait_for("/demo/array", timeout=10).data
+    expected = np.arange(256 * 256 * 3, dtype=np.uint32).astype(np.uint8).reshape(256, 256, 3)
+    assert frame.shape == (256, 256, 3) and frame.dtype == np.uint8
+    np.testing.assert_array_equal(frame.ravel()[1:], expected.ravel()[1:])  # [0] is the index
+
+
+def test_float_arrays_of_200_kb_keep_dtype_and_values(graph: HandGraph) -> None:
+    depth = np.random.default_rng(1).random((256, 200), dtype=np.float32)  # 204.8 KB
+    receiver = graph.run("demo_listener", "receiver", "report_hz:=1")
+    with GraphClient(master=graph.master) as sender, GraphClient(master=graph.master) as rx:
+        rx.subscribe("/demo/depth", Array)
+        deadline = time.monotonic() + 10
+        while not sender.has_subscribers("/demo/depth"):
+            assert time.monotonic() < deadline, "no subscription reached the publisher"
+            sender.spin_once(0.02)
+            rx.spin_once(0.02)
+        sender.publish("/demo/depth", Array(data=depth))
+        got = rx.wait_for("/demo/depth", timeout=10).data
+    assert got.dtype == np.float32 and got.shape == (256, 200)
+    np.testing.assert_array_equal(got, depth)
+    assert receiver.poll() is None
+
+
+def test_subscriber_survives_1000_malformed_frames_and_delivers_the_next_good_one(
+        graph: HandGraph) -> None:
+    listener = graph.run("demo_listener", "listener", "report_hz:=20")
+    ctx = zmq.Context()
+    rogue = Publisher(ctx)
+    try:
+        # a publisher that registers like a node and then sends garbage on /demo/say
+        request(ctx, graph.master, {"op": "register", "node": {
+            "name": "rogue", "pid": os.getpid(), "type": "test", "pub": rogue.endpoint,
+            "control": "", "publishes": {"/demo/say": "cambio/Count"}, "subscribes": {}}})
+        deadline = time.monotonic() + 15
+        while not rogue.has_subscribers("/demo/say"):
+            assert time.monotonic() < deadline, "listener never subscribed"
+            rogue.read_subscriptions()
+            time.sleep(0.02)
+        rng = random.Random(7)
+        good = encode("/demo/say", _count(1, "warmup"))
+        for i in range(1000):
+            rogue.send_frames(_malformed(rng, good, i))
+        rogue.send_frames(encode("/demo/say", _count(2, "after the storm")))
+        with GraphClient(master=graph.master) as c:
+            heard = c.wait_for("/demo/heard", lambda msg: msg.text.startswith("after the storm"),
+                               timeout=15)
+            assert heard.text.startswith("after the storm")
+            stats = c.node_request("listener", {"op": "info"})["stats"]["/demo/say"]
+        assert stats["malformed"] == 1000
+        assert stats["delivered"] == 1
+        assert listener.poll() is None
+    finally:
+        rogue.close()
+        ctx.term()
+
+
+def _count(value: int, text: str) -> Count:
+    msg = Count(value=value, text=text)
+    msg.stamped(value)
+    return msg
+
+
+def _malformed(rng: random.Random, good: list, i: int) -> list[bytes]:
+    """One of several kinds of broken message on the listener's topic."""
+    topic = b"/demo/say\0"
+    body = msgpack.unpackb(bytes(good[1]))
+    kind = i % 6
+    if kind == 0:
+        return [topic, rng.randbytes(rng.randint(0, 64))]
+    if kind == 1:
+        return [topic]
+    if kind == 2:
+        body["fields"]["value"] = "seven"
+        return [topic, msgpack.packb(body)]
+    if kind == 3:
+        body["fields"]["header"]["version"] = 2
+        return [topic, msgpack.packb(body)]
+    if kind == 4:
+        return [topic, msgpack.packb(body), rng.randbytes(10)]
+    del body["fields"]["value"]
+    return [topic, msgpack.packb(body)]
+
+
+def test_latest_only_subscription_skips_to_the_newest_message(graph: HandGraph) -> None:
+    with GraphClient(master=graph.master) as pub, GraphClient(master=graph.master) as slow:
+        got: list[int] = []
+        slow.subscribe("/demo/count", Count, lambda msg: got.append(msg.value), queue=Latest(1))
+        deadline = time.monotonic() + 10
+        while not pub.has_subscribers("/demo/count"):
+            assert time.monotonic() < deadline
+            pub.spin_once(0.02)
+            slow.spin_once(0.02)
+        for value in range(1, 51):  # the slow subscriber is busy and does not spin meanwhile
+            pub.publish("/demo/count", Count(value=value))
+        time.sleep(0.5)
+        slow.spin_once(0.1)
+        assert got == [50]
+        assert slow.stats()["/demo/count"]["dropped_by_queue"] == 49
+
+
+def test_sigterm_runs_shutdown_and_unregisters(graph: HandGraph) -> None:
+    proc = graph.run("demo_counter", "counter")
+    with GraphClient(master=graph.master) as c:
+        c.wait_for("/demo/count", timeout=15)
+        assert "counter" in c.graph_nodes()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(10) == 0
+        assert "counter" not in c.graph_nodes()
+    assert "SIGTERM" in proc.stdout.read()
+
+
+def test_a_node_without_registry_fails_with_a_clear_message() -> None:
+    env = dict(os.environ, CAMBIO_MASTER=free_endpoint(), CAMBIO_MASTER_TIMEOUT="1")
+    out = subprocess.run([sys.executable, "-m", "cambio.runtime.run", "--type", "demo_counter"],
+                         env=env, capture_output=True, text=True, timeout=30)
+    assert out.returncode == 1
+    assert "no graph registry answers" in out.stderr
+
+
+def test_bad_parameter_on_the_command_line_is_refused(graph: HandGraph) -> None:
+    proc = graph.run("demo_counter", "counter", "rate_hz:=fast")
+    assert proc.wait(15) == 2
+    assert "parameter 'rate_hz': expected a number" in proc.stdout.read()
