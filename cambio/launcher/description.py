@@ -252,8 +252,12 @@ class _Loader:
     def __init__(self) -> None:
         self.problems: list[Problem] = []
         self.nodes: list[NodeDescription] = []
+        self.substituted: dict[tuple[str, str], list[str]] = {}  # (file, key) -> argument names
 
     def report(self, file: str, key: str, message: str) -> None:
+        names = self.substituted.get((file, key))
+        if names:
+            message += f" (the value comes from {', '.join(f'$(arg {n})' for n in names)})"
         self.problems.append(Problem(file, key, message))
 
     # -- one file
@@ -538,6 +542,7 @@ class _Substituter:
             self.loader.report(self.file, key, f"$(arg {words[1]}): no such argument; declared: "
                                f"{_names(self.values)}{_suggest(words[1], self.values)}")
             return ""
+        self.loader.substituted.setdefault((self.file, key), []).append(words[1])
         return self.values[words[1]]
 
 
