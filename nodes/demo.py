@@ -1,7 +1,8 @@
 """The demo graph's nodes (``launch/demo.yaml``): tiny, but they exercise the whole runtime.
 
 - ``demo_counter`` publishes ``/demo/count`` (Count) at ``rate_hz``.
-- ``demo_array`` publishes ``/demo/array`` (Array, a ``shape`` uint8 image) at ``rate_hz``.
+- ``demo_array`` publishes ``/demo/array`` (Array of ``shape`` and ``dtype``) at ``rate_hz``;
+  element 0 carries the frame index.
 - ``demo_listener`` subscribes to both (the array latest-only) and to ``/demo/say``; it logs
   what it is told and publishes ``/demo/heard`` (Count: how many counts it has received, with
   the last text said and the last array's checksum).
@@ -34,12 +35,12 @@ class CounterTalker(Node):
 class ArrayTalker(Node):
     PARAMS = (
         Param("rate_hz", float, 10.0, "publish rate (Hz)", min=0.001),
-        Param("shape", list, [256, 256, 3], "array shape (uint8)"),
+        Param("shape", list, [256, 256, 3], "array shape"),
+        Param("dtype", str, "uint8", "array element type", choices=("uint8", "float32")),
     )
 
     def on_start(self) -> None:
-        shape = tuple(int(n) for n in self.params["shape"])
-        self.frame = np.arange(int(np.prod(shape)), dtype=np.uint32).astype(np.uint8).reshape(shape)
+        self.frame = demo_frame(self.params["shape"], self.params["dtype"])
         self.index = 0
         self.advertise("/demo/array", Array)
         self.timer(self.params["rate_hz"], self.tick)
@@ -48,6 +49,12 @@ class ArrayTalker(Node):
         self.index += 1
         self.frame.flat[0] = self.index % 256
         self.publish("/demo/array", Array(data=self.frame))
+
+
+def demo_frame(shape: list[int], dtype: str) -> np.ndarray:
+    """The array talker's frame: 0, 1, 2, ... in C order, cast to ``dtype`` (uint8 wraps)."""
+    n = int(np.prod(shape))
+    return np.arange(n, dtype=np.uint32).astype(dtype).reshape([int(d) for d in shape])
 
 
 class Listener(Node):

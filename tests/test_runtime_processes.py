@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 import zmq
 
-from cambio.messages import Array, Count, encode
+from cambio.messages import Count, encode
+from cambio.nodes.demo import demo_frame
 from cambio.runtime import GraphClient, Latest, Registry
 from cambio.runtime.transport import Publisher, request
 
@@ -65,33 +66,20 @@ def graph() -> Iterator[HandGraph]:
     g.close()
 
 
-def test_small_and_large_messages_cross_processes_intact(graph: HandGraph) -> None:
+@pytest.mark.parametrize("dtype,shape", [("uint8", [256, 256, 3]), ("float32", [256, 200])])
+def test_small_and_200_kb_messages_cross_processes_intact(graph: HandGraph, dtype: str,
+                                                         shape: list[int]) -> None:
     graph.run("demo_counter", "counter", "rate_hz:=50", "text:=hello")
-    graph.run("demo_array", "camera", "rate_hz:=20", "shape:=[256, 256, 3]")
+    graph.run("demo_array", "camera", "rate_hz:=20", f"shape:={shape}", f"dtype:={dtype}")
     with GraphClient(master=graph.master) as c:
-        counts = [c.wait_for("/demo/count", timeout=15).value for _ in range(5)]
-        assert counts == sorted(counts) and len(set(counts)) == 5
+        counts = [c.wait_for("/demo/count", timeout=15) for _ in range(5)]
         frame = c.wait_for("/demo/array", timeout=10).data
-    expected = np.arange(256 * 256 * 3, dtype=np.uint32).astype(np.uint8).reshape(256, 256, 3)
-    assert frame.shape == (256, 256, 3) and frame.dtype == np.uint8
-    np.testing.assert_array_equal(frame.ravel()[1:], expected.ravel()[1:])  # [0] is the index
-
-
-def test_float_arrays_of_200_kb_keep_dtype_and_values(graph: HandGraph) -> None:
-    depth = np.random.default_rng(1).random((256, 200), dtype=np.float32)  # 204.8 KB
-    receiver = graph.run("demo_listener", "receiver", "report_hz:=1")
-    with GraphClient(master=graph.master) as sender, GraphClient(master=graph.master) as rx:
-        rx.subscribe("/demo/depth", Array)
-        deadline = time.monotonic() + 10
-        while not sender.has_subscribers("/demo/depth"):
-            assert time.monotonic() < deadline, "no subscription reached the publisher"
-            sender.spin_once(0.02)
-            rx.spin_once(0.02)
-        sender.publish("/demo/depth", Array(data=depth))
-        got = rx.wait_for("/demo/depth", timeout=10).data
-    assert got.dtype == np.float32 and got.shape == (256, 200)
-    np.testing.assert_array_equal(got, depth)
-    assert receiver.poll() is None
+    values = [msg.value for msg in counts]
+    assert values == sorted(values) and len(set(values)) == 5
+    assert {msg.text for msg in counts} == {"hello"}
+    assert frame.dtype == np.dtype(dtype) and list(frame.shape) == shape
+    assert frame.nbytes >= 196_000
+    np.testing.assert_array_equal(frame.ravel()[1:], demo_frame(shape, dtype).ravel()[1:])
 
 
 def test_subscriber_survives_1000_malformed_frames_and_delivers_the_next_good_one(
@@ -111,10 +99,12 @@ def test_subscriber_survives_1000_malformed_frames_and_delivers_the_next_good_on
             time.sleep(0.02)
         rng = random.Random(7)
         good = encode("/demo/say", _count(1, "warmup"))
-        for i in range(1000):
-            rogue.send_frames(_malformed(rng, good, i))
-        rogue.send_frames(encode("/demo/say", _count(2, "after the storm")))
         with GraphClient(master=graph.master) as c:
+            for batch in range(10):  # batches of 100 stay under ZeroMQ's high-water marks
+                for i in range(100):
+                    rogue.send_frames(_malformed(rng, good, batch * 100 + i))
+                _wait_for_malformed_count(c, (batch + 1) * 100)
+            rogue.send_frames(encode("/demo/say", _count(2, "after the storm")))
             heard = c.wait_for("/demo/heard", lambda msg: msg.text.startswith("after the storm"),
                                timeout=15)
             assert heard.text.startswith("after the storm")
@@ -125,6 +115,13 @@ def test_subscriber_survives_1000_malformed_frames_and_delivers_the_next_good_on
     finally:
         rogue.close()
         ctx.term()
+
+
+def _wait_for_malformed_count(c: GraphClient, count: int) -> None:
+    deadline = time.monotonic() + 15
+    while c.node_request("listener", {"op": "info"})["stats"]["/demo/say"]["malformed"] < count:
+        assert time.monotonic() < deadline, f"listener did not count {count} malformed messages"
+        time.sleep(0.02)
 
 
 def _count(value: int, text: str) -> Count:
