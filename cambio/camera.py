@@ -68,7 +68,7 @@ def look_at(position: Sequence[float], target: Sequence[float],
     if np.linalg.norm(z) < 1e-9:
         raise ValueError("look_at: position and target coincide")
     z /= np.linalg.norm(z)
-    x = np.cross(z, -np.asarray(up, dtype=float))
+    x = np.cross(z, np.asarray(up, dtype=float))
     if np.linalg.norm(x) < 1e-9:
         raise ValueError("look_at: viewing direction is parallel to 'up'")
     x /= np.linalg.norm(x)

@@ -11,6 +11,11 @@ def depth_topic(camera: str) -> str:
     return f"/env/{camera}/depth"
 
 
+def avatar_joint_states(avatar: str) -> str:
+    """Joint states (JointState) of another agent's head in the environment's scene."""
+    return f"/avatars/{avatar}/joint_states"
+
+
 JOINT_STATES = "/head/joint_states"
 ATTENTION_REQUEST = "/attention/request"
 GAZE_TARGET = "/gaze/target"

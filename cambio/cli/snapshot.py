@@ -1,0 +1,73 @@
+"""``cambio snapshot``: render a scene once and write PNGs of the overview and both eyes."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from cambio.kinematics import JOINT_NAMES
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("snapshot", help="render a scene to PNG files", description=__doc__)
+    p.add_argument("--scene", default="", help="scene file (default: the default scene)")
+    p.add_argument("--head", default="", help="head description file (default: the default head)")
+    p.add_argument("--out", default=".", help="directory for overview.png, left.png, right.png")
+    p.add_argument("--joint-deg", action="append", default=[], metavar="NAME=DEG",
+                   help=f"the agent's joint angle in degrees (repeatable); NAME in {JOINT_NAMES}")
+    p.add_argument("--avatar-joint-deg", action="append", default=[], metavar="AVATAR.NAME=DEG",
+                   help="an avatar's joint angle in degrees (repeatable), e.g. bob.neck_pan=20")
+    p.add_argument("--width", type=int, default=256, help="eye image width (pixels)")
+    p.add_argument("--height", type=int, default=256, help="eye image height (pixels)")
+    p.add_argument("--fov-deg", type=float, default=60.0, help="eye cameras' horizontal FOV")
+    p.add_argument("--overview-width", type=int, default=0, help="0 = the scene file's")
+    p.add_argument("--overview-height", type=int, default=0, help="0 = the scene file's")
+    p.set_defaults(func=run)
+
+
+def parse_angles(items: list[str], option: str) -> dict[str, float]:
+    """``["neck_pan=20"]`` → ``{"neck_pan": 0.349...}`` (radians); ValueError names the item."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            angle = float(value)
+        except ValueError:
+            angle = math.nan
+        if not sep or not name or not math.isfinite(angle):
+            raise ValueError(f"{option}: expected NAME=DEGREES, got {item!r}")
+        out[name.strip()] = math.radians(angle)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from cambio.nodes.environment import load_setup
+    from cambio.render import Renderer, SceneError
+    from cambio.render.png import write_png
+
+    try:
+        scene, head = load_setup(args.scene, args.head)
+        joints = parse_angles(args.joint_deg, "--joint-deg")
+        avatar_joints = parse_angles(args.avatar_joint_deg, "--avatar-joint-deg")
+        renderer = Renderer(scene, head)
+        renderer.set_joints(joints)
+        for key, angle in avatar_joints.items():
+            avatar, _, joint = key.partition(".")
+            renderer.set_joints({joint: angle}, avatar=avatar)
+        cams = renderer.eye_cameras(args.width, args.height, args.fov_deg)
+        cams["overview"] = renderer.overview_camera(args.overview_width or None,
+                                                    args.overview_height or None)
+    except (SceneError, ValueError, KeyError) as exc:
+        print(f"cambio snapshot: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, cam in cams.items():
+        rgb, _ = renderer.render(cam, show_self=name == "overview")
+        path = out / f"{name}.png"
+        write_png(path, rgb)
+        print(path)
+    renderer.release()
+    return 0

@@ -1,0 +1,236 @@
+"""The environment node: the world the agent sees (thesis' Modelo do Ambiente).
+
+Holds a scene (primitives and other agents' heads) and renders it headless with moderngl from
+the agent's two eyes and from an overview camera.
+
+Subscribes:
+- ``/head/joint_states`` (JointState, latest only): the agent's joints (rad); the eye cameras
+  follow them by forward kinematics. A change triggers a render right away (at most
+  ``max_rate_hz``), otherwise the eyes render at ``rate_hz``.
+- ``/avatars/<name>/joint_states`` for each avatar of the scene: that head's joints (rad).
+
+Publishes:
+- ``/env/{left,right,overview}/image`` (Image: H×W×3 uint8 RGB) and ``/env/{...}/depth``
+  (Depth: H×W float32, metres along the optical axis, ``inf`` on background), each with its
+  camera's intrinsics and world pose (CameraInfo). A camera nobody subscribes to is not rendered.
+- ``/env/scene`` (Scene) on start and at ``scene_rate_hz``: the objects (sizes in metres:
+  sphere [radius], box [x, y, z], cylinder [radius, height], plane [x, y]) and the avatars
+  (shape ``avatar``, position = the point between its eyes).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from importlib.resources import files
+from pathlib import Path
+
+from cambio import messages as m
+from cambio.kinematics import JOINT_NAMES, HeadDescription
+from cambio.messages import topics
+from cambio.render import Renderer, Scene, SceneError, load_scene
+from cambio.runtime import Latest, Node, Param
+
+SCENE_PARAMS = ("scene", "head")
+
+
+def default_scene_path() -> Path:
+    """The default scene shipped with the package (``cambio.launch/scenes/default.yaml``)."""
+    return Path(str(files("cambio.launch") / "scenes" / "default.yaml"))
+
+
+def load_setup(scene: str, head: str) -> tuple[Scene, HeadDescription]:
+    """The scene and the agent's head description from file paths ('' = the defaults)."""
+    loaded = load_scene(scene or default_scene_path())
+    try:
+        description = HeadDescription.load(head) if head else HeadDescription()
+    except (OSError, ValueError) as exc:
+        raise SceneError(f"head description {head}: {exc}") from exc
+    return loaded, description
+
+
+def scene_message(scene: Scene, renderer: Renderer) -> m.Scene:
+    objects = [m.SceneObject(name=o.name, shape=o.shape, position=[float(x) for x in o.position],
+                             size=list(o.dims), color=list(o.color)) for o in scene.objects]
+    for av in scene.avatars:
+        face = av.face_point(renderer.avatar_joints[av.name])
+        objects.append(m.SceneObject(name=av.name, shape="avatar",
+                                     position=[float(x) for x in face], color=list(av.color)))
+    return m.Scene(objects=objects)
+
+
+class EnvironmentNode(Node):
+    """Renders the scene from the agent's eyes and an overview camera (see module docstring)."""
+
+    PARAMS = (
+        Param("scene", str, "", "scene file (YAML); '' = the default scene"),
+        Param("head", str, "", "head description (YAML); '' = the default head"),
+        Param("rate_hz", float, 30.0, "eye-camera render rate without joint changes (Hz)",
+              min=0.1),
+        Param("max_rate_hz", float, 60.0, "upper bound on renders triggered by joint states (Hz)",
+              min=0.1),
+        Param("width", int, 256, "eye image width (pixels)", min=8, max=4096),
+        Param("height", int, 256, "eye image height (pixels)", min=8, max=4096),
+        Param("fov_deg", float, 60.0, "eye cameras' horizontal field of view (deg)",
+              min=1.0, max=170.0),
+        Param("near", float, 0.05, "near clip plane (m)", min=1e-3),
+        Param("far", float, 30.0, "far clip plane (m)", min=0.1),
+        Param("overview_rate_hz", float, 10.0, "overview render rate (Hz); 0 = off", min=0.0),
+        Param("overview_width", int, 0, "overview width (pixels); 0 = the scene file's", min=0),
+        Param("overview_height", int, 0, "overview height (pixels); 0 = the scene file's", min=0),
+        Param("overview_fov_deg", float, 0.0, "overview FOV (deg); 0 = the scene file's",
+              min=0.0, max=170.0),
+        Param("overview_position", list, [], "overview camera position [x, y, z] (m); "
+              "[] = the scene file's"),
+        Param("overview_look_at", list, [], "point the overview camera looks at [x, y, z] (m); "
+              "[] = the scene file's"),
+        Param("scene_rate_hz", float, 1.0, "rate of /env/scene (Hz)", min=0.01),
+    )
+
+    def on_start(self) -> None:
+        self.renderer: Renderer | None = None
+        try:
+            self._load()
+        except SceneError as exc:
+            self.log.error("%s", exc)
+            self.request_shutdown(2)
+            return
+        try:
+            self._overview = self._overview_camera()
+        except ValueError as exc:
+            self.log.error("%s", exc)
+            self.request_shutdown(2)
+            return
+        self._dirty = True
+        self._last_eyes = 0.0
+        self._last_overview = 0.0
+        self._warned: set[str] = set()
+        for cam in topics.CAMERAS:
+            self.advertise(topics.image_topic(cam), m.Image)
+            self.advertise(topics.depth_topic(cam), m.Depth)
+        self.advertise(topics.SCENE, m.Scene)
+        self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
+        self._avatar_subs: set[str] = set()
+        self._subscribe_avatars()
+        self.timer(self.params["max_rate_hz"], self.tick)
+        self.timer(self.params["scene_rate_hz"], self.publish_scene)
+        self.publish_scene()
+
+    def on_param_changed(self, name: str, value: object) -> None:
+        if name in SCENE_PARAMS:
+            try:
+                self._load()
+            except SceneError as exc:
+                self.log.error("keeping the current scene: %s", exc)
+                return
+            self._subscribe_avatars()
+            self.publish_scene()
+        if name in SCENE_PARAMS or name.startswith("overview_"):
+            try:
+                self._overview = self._overview_camera()
+            except ValueError as exc:
+                self.log.error("keeping the current overview camera: %s", exc)
+        self._dirty = True
+
+    def on_shutdown(self) -> None:
+        if self.renderer is not None:
+            self.renderer.release()
+
+    # --- inputs ----------------------------------------------------------------------------
+
+    def on_joints(self, msg: m.JointState, avatar: str | None = None) -> None:
+        """Joint positions of the agent (``avatar`` None) or of an avatar; renders on change."""
+        if avatar is not None and avatar not in self.renderer.avatar_joints:
+            return  # an avatar of a scene replaced since
+        who = avatar or "the agent"
+        if len(msg.name) != len(msg.position):
+            self._warn(who, f"joint state for {who} has {len(msg.name)} names but "
+                            f"{len(msg.position)} positions; ignored")
+            return
+        known = {n: p for n, p in zip(msg.name, msg.position, strict=True) if n in JOINT_NAMES}
+        if len(known) < len(msg.name):
+            self._warn(who, f"joint state for {who}: ignoring unknown joints "
+                            f"{sorted(set(msg.name) - set(JOINT_NAMES))}")
+        current = self.renderer.joints if avatar is None else self.renderer.avatar_joints[avatar]
+        before = dict(current)
+        self.renderer.set_joints(known, avatar)
+        if current != before:
+            self._dirty = True
+            if time.monotonic() - self._last_eyes >= 1.0 / self.params["max_rate_hz"]:
+                self.render_eyes()
+
+    # --- outputs ---------------------------------------------------------------------------
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        if self._dirty or now - self._last_eyes >= 1.0 / self.params["rate_hz"]:
+            self.render_eyes()
+        rate = self.params["overview_rate_hz"]
+        if rate > 0 and now - self._last_overview >= 1.0 / rate:
+            self._last_overview = now
+            if self._wanted("overview"):
+                self._publish("overview", self._overview, show_self=True)
+
+    def render_eyes(self) -> None:
+        """Render and publish both eye cameras at the current joint positions."""
+        self._last_eyes = time.monotonic()
+        self._dirty = False
+        p = self.params
+        cams = self.renderer.eye_cameras(p["width"], p["height"], p["fov_deg"], p["near"], p["far"])
+        for eye, cam in cams.items():
+            if self._wanted(eye):
+                self._publish(eye, cam, show_self=False)
+
+    def publish_scene(self) -> None:
+        self.publish(topics.SCENE, scene_message(self.renderer.scene, self.renderer))
+
+    # --- internals -------------------------------------------------------------------------
+
+    def _load(self) -> None:
+        scene, head = load_setup(self.params["scene"], self.params["head"])
+        old = self.renderer
+        self.renderer = Renderer(scene, head)
+        if old is not None:
+            self.renderer.joints.update(old.joints)
+            old.release()
+        self.log.info("scene %s: %d objects, avatars %s", self.params["scene"] or "(default)",
+                      len(scene.objects), [a.name for a in scene.avatars])
+
+    def _subscribe_avatars(self) -> None:
+        for av in self.renderer.scene.avatars:
+            if av.name not in self._avatar_subs:
+                self._avatar_subs.add(av.name)
+                self.subscribe(topics.avatar_joint_states(av.name), m.JointState,
+                               lambda msg, name=av.name: self.on_joints(msg, name),
+                               queue=Latest(1))
+
+    def _overview_camera(self) -> m.CameraInfo:
+        p = self.params
+        position = _point(p["overview_position"], "overview_position")
+        target = _point(p["overview_look_at"], "overview_look_at")
+        return self.renderer.overview_camera(p["overview_width"] or None,
+                                             p["overview_height"] or None,
+                                             p["overview_fov_deg"] or None, position, target)
+
+    def _wanted(self, camera: str) -> bool:
+        return (self.has_subscribers(topics.image_topic(camera))
+                or self.has_subscribers(topics.depth_topic(camera)))
+
+    def _publish(self, name: str, cam: m.CameraInfo, show_self: bool) -> None:
+        rgb, depth = self.renderer.render(cam, show_self=show_self)
+        self.publish(topics.image_topic(name), m.Image(camera=cam, image=rgb))
+        self.publish(topics.depth_topic(name), m.Depth(camera=cam, depth=depth))
+
+    def _warn(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.log.warning("%s", text)
+
+
+def _point(value: list, name: str) -> list[float] | None:
+    """A parameter's [x, y, z] (m), or None when empty."""
+    if not value:
+        return None
+    if len(value) != 3 or not all(isinstance(v, int | float) and math.isfinite(v) for v in value):
+        raise ValueError(f"parameter {name!r} must be [x, y, z] in metres, got {value!r}")
+    return [float(v) for v in value]
