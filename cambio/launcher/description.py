@@ -288,6 +288,8 @@ class _Loader:
             return [], {}
         arguments = self.arguments(file, doc.get("arguments"))
         values = self.bind(file, arguments, given, origin)
+        if len(values) < len(arguments):
+            return arguments, values  # missing arguments: the rest would only echo that
         subst = _Substituter(self, file, values)
         own_ns = self.namespace(file, "namespace", subst.apply(doc.get("namespace", ""), "namespace"))
         namespace = _join(namespace, own_ns)

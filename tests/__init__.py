@@ -1,0 +1,1 @@
+"""cambio test suite."""

@@ -1,0 +1,31 @@
+"""Node types for launcher tests, named in launch files as ``tests.support.nodes:Class``
+(the launcher and its nodes need the repository root on ``PYTHONPATH``)."""
+
+from __future__ import annotations
+
+import signal
+
+from cambio.runtime import Node, Param
+
+
+class Exiter(Node):
+    """Ends by itself with exit status ``code`` about ``after_s`` seconds after it started."""
+
+    PARAMS = (
+        Param("after_s", float, 0.5, "seconds before exiting", min=0.001),
+        Param("code", int, 3, "exit status"),
+    )
+
+    def on_start(self) -> None:
+        self.timer(1.0 / self.params["after_s"], self.finish)
+
+    def finish(self) -> None:
+        self.request_shutdown(self.params["code"])
+
+
+class Stubborn(Node):
+    """Ignores SIGINT, so only SIGKILL ends it."""
+
+    def on_start(self) -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        self.log.info("ignoring SIGINT")

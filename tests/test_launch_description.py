@@ -1,0 +1,250 @@
+"""Launch files as data: every kind of mistake is rejected before anything starts, with the
+file, the key path and what was expected; arguments, includes and namespaces resolve."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from cambio.cli.main import main
+from cambio.launcher import LaunchError, load_launch
+
+COUNTER = "{name: counter, type: demo_counter}"
+
+
+def write(directory: Path, name: str, text: str) -> Path:
+    path = directory / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def problems(path: Path, overrides: dict | None = None) -> list[tuple[str, str, str]]:
+    with pytest.raises(LaunchError) as info:
+        load_launch(path, overrides)
+    return [(Path(p.file).name, p.key, p.message) for p in info.value.problems]
+
+
+def only_problem(path: Path, overrides: dict | None = None) -> tuple[str, str, str]:
+    found = problems(path, overrides)
+    assert len(found) == 1, found
+    return found[0]
+
+
+def test_packaged_demo_resolves_with_overrides() -> None:
+    desc = load_launch("demo", {"rate_hz": "25", "text": "hi"})
+    by_name = {n.full_name: n for n in desc.nodes}
+    assert set(by_name) == {"counter", "camera", "listener"}
+    assert by_name["counter"].parameters == {"rate_hz": 25.0, "text": "hi"}
+    assert by_name["camera"].parameters["rate_hz"] == 25.0
+    assert by_name["counter"].respawn is not None and by_name["listener"].required
+
+
+@pytest.mark.parametrize("where,text,key", [
+    ("top", f"nodes: [{COUNTER}]\nnodez: []\n", "nodez"),
+    ("node", "nodes:\n  - {name: a, type: demo_counter, paramters: {}}\n", "nodes[0].paramters"),
+    ("respawn", "nodes:\n  - {name: a, type: demo_counter, respawn: {delay: 1}}\n",
+     "nodes[0].respawn.delay"),
+    ("argument", "arguments: [{name: x, default: 1, help: y}]\n", "arguments[0].help"),
+    ("include", "include: [{file: demo, args: {}}]\n", "include[0].args"),
+])
+def test_unknown_key_is_named_with_its_path(tmp_path: Path, where: str, text: str,
+                                            key: str) -> None:
+    file, found_key, message = only_problem(write(tmp_path, "f.yaml", text))
+    assert (file, found_key) == ("f.yaml", key)
+    assert "unknown key" in message and "expected one of" in message
+
+
+def test_suggests_the_key_meant(tmp_path: Path) -> None:
+    path = write(tmp_path, "f.yaml", "nodes:\n  - {name: a, type: demo_counter, paramters: {}}\n")
+    assert "did you mean 'parameters'" in only_problem(path)[2]
+
+
+def test_missing_and_unknown_node_types(tmp_path: Path) -> None:
+    path = write(tmp_path, "f.yaml", """\
+        nodes:
+          - {name: a}
+          - {name: b, type: no_such_type}
+          - {name: c, type: "tests.support.nodes:NoSuchClass"}
+          - {name: d, type: "collections:OrderedDict"}
+        """)
+    found = problems(path)
+    assert [(k, m) for _, k, m in found][0] == ("nodes[0]", "missing key 'type'")
+    assert [k for _, k, _ in found[1:]] == ["nodes[1].type", "nodes[2].type", "nodes[3].type"]
+    assert "unknown node type 'no_such_type'" in found[1][2]
+    assert "no class 'NoSuchClass'" in found[2][2]
+    assert "not a cambio.runtime.Node" in found[3][2]
+
+
+def test_parameters_unknown_to_the_node_or_of_a_bad_value(tmp_path: Path) -> None:
+    path = write(tmp_path, "f.yaml", """\
+        nodes:
+          - {name: a, type: demo_counter, parameters: {rate: 5}}
+          - {name: b, type: demo_counter, parameters: {rate_hz: fast}}
+          - {name: c, type: demo_counter, parameters: {rate_hz: 0}}
+          - {name: d, type: "tests.support.nodes:Exiter", parameters: {code: 1.5}}
+        """)
+    found = {k: m for _, k, m in problems(path)}
+    assert set(found) == {"nodes[0].parameters.rate", "nodes[1].parameters.rate_hz",
+                          "nodes[2].parameters.rate_hz", "nodes[3].parameters.code"}
+    assert "unknown parameter 'rate'" in found["nodes[0].parameters.rate"]
+    assert "expected a number, got 'fast'" in found["nodes[1].parameters.rate_hz"]
+    assert "outside" in found["nodes[2].parameters.rate_hz"]
+    assert "expected an int" in found["nodes[3].parameters.code"]
+
+
+@pytest.mark.parametrize("respawn,key,expected", [
+    ("{delay_s: -1}", "nodes[0].respawn.delay_s", "number of seconds >= 0"),
+    ("{delay_s: soon}", "nodes[0].respawn.delay_s", "number of seconds >= 0"),
+    ("{max_retries: 1.5}", "nodes[0].respawn.max_retries", "integer >= 0"),
+    ("3", "nodes[0].respawn", "expected a mapping"),
+])
+def test_bad_respawn_policy(tmp_path: Path, respawn: str, key: str, expected: str) -> None:
+    path = write(tmp_path, "f.yaml", f"nodes:\n  - {{name: a, type: demo_counter, respawn: {respawn}}}\n")
+    _, found_key, message = only_problem(path)
+    assert found_key == key and expected in message
+
+
+def test_bad_shapes_name_their_key(tmp_path: Path) -> None:
+    path = write(tmp_path, "f.yaml", """\
+        nodes:
+          - {name: "bad name", type: demo_counter}
+          - {name: b, type: demo_counter, required: maybe}
+          - {name: c, type: demo_counter, remap: {count: /x}}
+          - {name: d, type: demo_counter, namespace: "a b"}
+        include: {file: demo}
+        """)
+    found = {k for _, k, _ in problems(path)}
+    assert found == {"nodes[0].name", "nodes[1].required", "nodes[2].remap.count",
+                     "nodes[3].namespace", "include"}
+
+
+def test_not_yaml_and_duplicate_keys_give_the_line(tmp_path: Path) -> None:
+    dup = write(tmp_path, "dup.yaml", "nodes:\n  - name: a\n    type: demo_counter\n    name: b\n")
+    assert only_problem(dup)[:2] == ("dup.yaml", "line 4")
+    assert "given twice" in only_problem(dup)[2]
+    broken = write(tmp_path, "broken.yaml", "nodes: [\n")
+    assert only_problem(broken)[0] == "broken.yaml" and "not valid YAML" in only_problem(broken)[2]
+    assert "expected a mapping" in only_problem(write(tmp_path, "list.yaml", "- a\n"))[2]
+
+
+def test_duplicate_node_names_also_across_includes(tmp_path: Path) -> None:
+    write(tmp_path, "child.yaml", f"nodes: [{COUNTER}]\n")
+    path = write(tmp_path, "main.yaml", f"nodes: [{COUNTER}, {COUNTER}]\ninclude: [{{file: child.yaml}}]\n")
+    found = problems(path)
+    assert [(f, k) for f, k, _ in found] == [("main.yaml", "nodes[1].name"),
+                                             ("child.yaml", "nodes[0].name")]
+    assert all("duplicate node name 'counter'" in m for _, _, m in found)
+
+
+def test_arguments_unknown_or_missing_on_the_command_line(tmp_path: Path) -> None:
+    path = write(tmp_path, "f.yaml", """\
+        arguments:
+          - {name: rate, default: 5}
+          - {name: robot, description: "no default"}
+        nodes:
+          - {name: $(arg robot), type: demo_counter, parameters: {rate_hz: $(arg rate)}}
+        """)
+    assert load_launch(path, {"robot": "r2"}).nodes[0].name == "r2"
+    assert only_problem(path)[1:] == ("arguments[1]", "argument 'robot' has no default: "
+                                      "give it on the command line as robot:=VALUE")
+    file, key, message = only_problem(path, {"robot": "r2", "rat": "1"})
+    assert (file, key) == ("f.yaml", "arguments")
+    assert "no argument 'rat'" in message and "did you mean 'rate'" in message
+
+
+def test_argument_values_reach_parameters_whole_or_interpolated(tmp_path: Path) -> None:
+    path = write(tmp_path, "f.yaml", """\
+        arguments:
+          - {name: rate, default: 5}
+          - {name: word, default: tock}
+        nodes:
+          - name: counter
+            type: demo_counter
+            parameters: {rate_hz: $(arg rate), text: "say $(arg word) at $(arg rate) Hz"}
+            respawn: {delay_s: $(arg rate)}
+        """)
+    default = load_launch(path).nodes[0]
+    assert default.parameters == {"rate_hz": 5.0, "text": "say tock at 5 Hz"}
+    assert default.respawn is not None and default.respawn.delay_s == 5.0
+    given = load_launch(path, {"rate": "2.5", "word": "tick"}).nodes[0]
+    assert given.parameters == {"rate_hz": 2.5, "text": "say tick at 2.5 Hz"}
+    found = {k: m for _, k, m in problems(path, {"rate": "fast"})}
+    assert set(found) == {"nodes[0].parameters.rate_hz", "nodes[0].respawn.delay_s"}
+    assert all("'fast'" in m and "comes from $(arg rate)" in m for m in found.values())
+
+
+def test_bad_substitutions(tmp_path: Path) -> None:
+    path = write(tmp_path, "f.yaml", """\
+        nodes:
+          - {name: a, type: demo_counter, parameters: {text: $(arg nope)}}
+          - {name: b, type: demo_counter, parameters: {text: "$(env HOME)"}}
+          - {name: c, type: demo_counter, parameters: {text: "x $(arg nope"}}
+        """)
+    found = {k: m for _, k, m in problems(path)}
+    assert "no such argument" in found["nodes[0].parameters.text"]
+    assert "unknown substitution $(env HOME)" in found["nodes[1].parameters.text"]
+    assert "unterminated" in found["nodes[2].parameters.text"]
+
+
+def test_include_with_arguments_and_namespaces(tmp_path: Path) -> None:
+    (tmp_path / "sub").mkdir()
+    write(tmp_path, "sub/robot.yaml", """\
+        arguments: [{name: rate}]
+        namespace: head
+        nodes:
+          - {name: counter, type: demo_counter, parameters: {rate_hz: $(arg rate)}}
+          - {name: eye, type: demo_listener, namespace: left, remap: {/demo/count: /ticks}}
+        """)
+    path = write(tmp_path, "main.yaml", """\
+        arguments: [{name: r, default: 7}]
+        nodes: [{name: counter, type: demo_counter}]
+        include:
+          - {file: sub/robot.yaml, namespace: one, arguments: {rate: $(arg r)}}
+          - {file: sub/robot.yaml, namespace: two, arguments: {rate: 3}}
+          - {file: demo, namespace: demo}
+        """)
+    nodes = {n.full_name: n for n in load_launch(path).nodes}
+    assert list(nodes)[:5] == ["counter", "one/head/counter", "one/head/left/eye",
+                               "two/head/counter", "two/head/left/eye"]
+    assert {"demo/counter", "demo/camera", "demo/listener"} <= set(nodes)
+    assert nodes["one/head/counter"].parameters == {"rate_hz": 7.0}
+    assert nodes["two/head/counter"].parameters == {"rate_hz": 3.0}
+    eye = nodes["one/head/left/eye"]
+    assert (eye.name, eye.namespace, eye.remap) == ("eye", "/one/head/left", {"/demo/count": "/ticks"})
+
+
+def test_include_errors_name_the_including_file(tmp_path: Path) -> None:
+    write(tmp_path, "child.yaml", "arguments: [{name: a}]\nnodes: []\n")
+    path = write(tmp_path, "main.yaml", """\
+        include:
+          - {file: child.yaml}
+          - {file: child.yaml, arguments: {a: 1, b: 2}}
+          - {file: missing.yaml}
+        """)
+    found = [(f, k) for f, k, _ in problems(path)]
+    assert found == [("main.yaml", "include[0].arguments"), ("main.yaml", "include[1].arguments.b"),
+                     ("main.yaml", "include[2].file")]
+
+
+def test_include_cycle(tmp_path: Path) -> None:
+    write(tmp_path, "a.yaml", "include: [{file: b.yaml}]\n")
+    write(tmp_path, "b.yaml", "include: [{file: a.yaml}]\n")
+    file, key, message = only_problem(tmp_path / "a.yaml")
+    assert (file, key) == ("b.yaml", "include[0].file")
+    assert "include cycle" in message and "a.yaml -> " in message
+
+
+def test_cli_show_and_rejection(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["launch", "demo", "rate_hz:=3", "--show"]) == 0
+    shown = capsys.readouterr().out
+    assert "name: counter" in shown and "rate_hz: 3.0" in shown
+    bad = write(tmp_path, "bad.yaml", f"nodes: [{COUNTER}, {{name: x, type: demo_counter, "
+                "respawn: {delay_s: -2}}]\n")
+    assert main(["launch", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml: nodes[1].respawn.delay_s: expected a number of seconds >= 0" in err
+    assert "started" not in err
+    assert main(["launch", "no_such_launch_file"]) == 2
+    assert "no launch file 'no_such_launch_file'" in capsys.readouterr().err
