@@ -15,6 +15,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from cambio.camera import camera_info
+from cambio.kinematics import EYES, HeadDescription, eye_poses, optical_pose, rot_y
 from cambio.messages import CameraInfo
 
 BACKGROUND = 0.3
@@ -29,7 +31,7 @@ class TexturedSphere:
     center: tuple[float, float, float]
     radius: float
     seed: int = 0
-    frequencies: tuple[float, ...] = (25.0, 40.0, 60.0, 90.0, 130.0)
+    frequencies: tuple[float, ...] = (30.0, 60.0, 120.0, 240.0, 400.0)
 
     def intersect(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         """Distance along each unit ray (…×3) from ``origin`` to the first hit; ``inf`` on a miss."""
@@ -49,10 +51,11 @@ class TexturedSphere:
         return 0.5 + 0.4 * waves.mean(axis=-1)
 
 
-def pixel_rays(camera: CameraInfo) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(origin, H×W×3 unit world directions, H×W optical-z of each unit direction) through the
-    centre of every pixel."""
-    v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(float) + 0.5
+def pixel_rays(camera: CameraInfo, samples: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(origin, (H·n)×(W·n)×3 unit world directions, optical z of each unit direction) of an
+    n×n grid of rays inside every pixel (n = ``samples``; n = 1: the pixel centres)."""
+    n = samples
+    v, u = (np.mgrid[0 : camera.height * n, 0 : camera.width * n].astype(float) + 0.5) / n
     optical = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy,
                         np.ones_like(u)], axis=-1)
     norm = np.linalg.norm(optical, axis=-1)
@@ -61,10 +64,21 @@ def pixel_rays(camera: CameraInfo) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pose[:3, 3], dirs, 1.0 / norm
 
 
-def render(camera: CameraInfo,
-           spheres: Sequence[TexturedSphere]) -> tuple[np.ndarray, np.ndarray]:
-    """Colour (H×W×3 uint8, grey) and depth (H×W float32, m along the optical axis)."""
+def render(camera: CameraInfo, spheres: Sequence[TexturedSphere],
+           samples: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Colour (H×W×3 uint8, grey; the mean of ``samples``² rays per pixel, which keeps the
+    finest texture from aliasing) and depth (H×W float32, m along the optical axis, from the
+    ray through each pixel's centre)."""
+    image = _shade(camera, spheres, samples)
     origin, dirs, z_per_metre = pixel_rays(camera)
+    t = np.full(dirs.shape[:2], np.inf)
+    for sphere in spheres:
+        t = np.minimum(t, sphere.intersect(origin, dirs))
+    return image, (t * z_per_metre).astype(np.float32)
+
+
+def _shade(camera: CameraInfo, spheres: Sequence[TexturedSphere], n: int) -> np.ndarray:
+    origin, dirs, _ = pixel_rays(camera, n)
     t = np.full(dirs.shape[:2], np.inf)
     grey = np.full(dirs.shape[:2], BACKGROUND)
     for sphere in spheres:
@@ -73,5 +87,24 @@ def render(camera: CameraInfo,
         t = np.where(nearer, hit, t)
         points = origin + dirs * np.where(np.isfinite(hit), hit, 0.0)[..., None]
         grey = np.where(nearer, sphere.texture(points), grey)
-    image = np.repeat(np.round(grey * 255.0).astype(np.uint8)[..., None], 3, axis=-1)
-    return image, (t * z_per_metre).astype(np.float32)
+    grey = grey.reshape(camera.height, n, camera.width, n).mean(axis=(1, 3))
+    return np.repeat(np.round(grey * 255.0).astype(np.uint8)[..., None], 3, axis=-1)
+
+
+def eyes_only_fixation(head: HeadDescription, point: Sequence[float]) -> dict[str, float]:
+    """Joint angles (rad) that fixate both eyes on a world ``point`` with the neck at zero:
+    the shared tilt brings the point into the plane of the baseline, then each eye pans in it.
+    Limits are not checked (synthetic scenes only)."""
+    p = np.asarray(point, dtype=float) - np.asarray(head.tilt_axis_offset)
+    tilt = float(np.arctan2(p[2], p[0]))
+    in_plane = rot_y(tilt)[:3, :3] @ p
+    pans = {e: float(np.arctan2(in_plane[1] - head.eye_y[e], in_plane[0])) for e in EYES}
+    return {"neck_pan": 0.0, "neck_tilt": 0.0, "eye_tilt": tilt,
+            "left_eye_pan": pans["left"], "right_eye_pan": pans["right"]}
+
+
+def eye_cameras(head: HeadDescription, joints: dict[str, float], size: int = 256,
+                fov_deg: float = 60.0) -> dict[str, CameraInfo]:
+    """The two eye cameras (square, centred, ``fov_deg`` wide) at a joint state."""
+    poses = eye_poses(head, joints)
+    return {e: camera_info(e, size, size, fov_deg, optical_pose(poses[e])) for e in EYES}
