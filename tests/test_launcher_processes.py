@@ -1,0 +1,119 @@
+"""The launcher across real processes: respawn, required nodes, Ctrl-C, retries, overrides
+and namespaces, with every node process accounted for at the end."""
+
+from __future__ import annotations
+
+import os
+import signal
+import textwrap
+import time
+from pathlib import Path
+
+from cambio.messages import Count
+from cambio.runtime import GraphClient
+from tests.support.graph import alive, launched
+
+EXITER = "tests.support.nodes:Exiter"
+
+
+def write(directory: Path, text: str) -> Path:
+    path = directory / "graph.yaml"
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def test_ctrl_c_ends_every_node_in_order(tmp_path: Path) -> None:
+    with launched("demo") as graph:
+        graph.wait_for_nodes({"counter", "camera", "listener"})
+        pids = [p for ps in graph.pids().values() for p in ps]
+        assert len(pids) == 3 and all(alive(p) for p in pids)
+        assert graph.stop() == 0
+        assert not any(alive(p) for p in pids)
+    out = graph.output()
+    for name in ("counter", "camera", "listener"):
+        assert f"[{name}] " in out  # node lines are forwarded with their prefix
+        assert f"[launch] {name} exited with status 0" in out
+
+
+def test_a_node_that_ignores_sigint_is_killed_after_the_timeout(tmp_path: Path) -> None:
+    path = write(tmp_path, """\
+        nodes:
+          - {name: stubborn, type: "tests.support.nodes:Stubborn"}
+          - {name: counter, type: demo_counter}
+        """)
+    with launched(path, options=("--kill-timeout", "1")) as graph:
+        graph.wait_for_nodes({"stubborn", "counter"})
+        graph.wait_for_output(r"^\[stubborn\] .*ignoring SIGINT")
+        start = time.monotonic()
+        assert graph.stop() == 0
+        assert time.monotonic() - start < 8
+    assert "[launch] stubborn was killed by SIGKILL" in graph.output()
+    assert "[launch] counter exited with status 0" in graph.output()
+
+
+def test_a_killed_node_is_respawned_after_its_delay(tmp_path: Path) -> None:
+    path = write(tmp_path, """\
+        nodes:
+          - {name: counter, type: demo_counter, respawn: {delay_s: 0.5, max_retries: 2}}
+        """)
+    with launched(path) as graph:
+        graph.wait_for_nodes({"counter"})
+        first = graph.pids()["counter"][0]
+        killed_at = time.monotonic()
+        os.kill(first, signal.SIGKILL)
+        graph.wait_for_output(r"^\[launch\] started counter", count=2, timeout=10)
+        respawned_after = time.monotonic() - killed_at
+        second = graph.pids()["counter"][1]
+        assert second != first and alive(second) and not alive(first)
+        assert 0.5 <= respawned_after < 4.0, respawned_after
+        with GraphClient(master=graph.master) as client:  # the new process is a working node
+            client.wait_for("/demo/count", timeout=10)
+    assert "respawning counter in 0.5 s (retry 1/2)" in graph.output()
+
+
+def test_exhausted_retries_fail_the_graph(tmp_path: Path) -> None:
+    path = write(tmp_path, f"""\
+        nodes:
+          - name: flaky
+            type: "{EXITER}"
+            parameters: {{after_s: 0.05, code: 3}}
+            respawn: {{delay_s: 0.1, max_retries: 2}}
+        """)
+    with launched(path) as graph:
+        assert graph.wait(timeout=30) == 1
+    out = graph.output()
+    assert len(graph.pids()["flaky"]) == 3  # the first run and two retries
+    assert out.count("[launch] flaky exited with status 3") == 3
+    assert "flaky has used its 2 retries" in out and "graph failed" in out
+
+
+def test_a_required_nodes_exit_shuts_the_graph_down(tmp_path: Path) -> None:
+    path = write(tmp_path, f"""\
+        nodes:
+          - {{name: counter, type: demo_counter}}
+          - {{name: boss, type: "{EXITER}", required: true, parameters: {{after_s: 1.0, code: 0}}}}
+        """)
+    with launched(path) as graph:
+        assert graph.wait(timeout=30) != 0
+        assert not any(alive(p) for ps in graph.pids().values() for p in ps)
+    out = graph.output()
+    assert "shutting down: required node boss ended" in out
+    assert "[launch] counter exited with status 0" in out  # stopped in order, not killed
+
+
+def test_overrides_and_namespaces_reach_the_nodes(tmp_path: Path) -> None:
+    path = write(tmp_path, """\
+        arguments: [{name: rate_hz, default: 5}, {name: text, default: tick}]
+        include:
+          - {file: demo, namespace: robot, arguments: {rate_hz: $(arg rate_hz), text: $(arg text)}}
+        """)
+    with launched(path, {"rate_hz": 40, "text": "hello there"}) as graph:
+        graph.wait_for_nodes({"robot/counter", "robot/camera", "robot/listener"})
+        with GraphClient(master=graph.master) as client:
+            ask = {"op": "get_param", "name": "rate_hz"}
+            assert client.node_request("robot/counter", ask)["value"] == 40.0
+            assert client.node_request("robot/camera", ask)["value"] == 40.0
+            msg = client.wait_for("/robot/demo/count", timeout=10)
+            assert isinstance(msg, Count) and msg.text == "hello there"
+            heard = client.wait_for("/robot/demo/heard", lambda m: m.value > 0, timeout=10)
+            assert heard.value > 0  # the listener hears the counter inside its namespace
