@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Set up cambio on a fresh Debian/Ubuntu machine: the system libraries for headless OpenGL
+# (Mesa's EGL with the llvmpipe CPU renderer), then a virtual environment in .venv with cambio
+# installed in editable mode with its test extra. Safe to run again.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# Mesa EGL + GL (runtime and the unversioned libEGL.so/libGL.so that glcontext loads)
+MESA_PACKAGES=(libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libegl-dev libgl-dev)
+missing=()
+for pkg in "${MESA_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "installing system packages: ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+PYTHON=${PYTHON:-python3}
+[ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q -e '.[test]'
+echo "cambio is installed in .venv"
