@@ -1,0 +1,442 @@
+"""The ``dynamixel`` backend: five X-series servos on one Protocol 2.0 bus via dynamixel-sdk.
+
+Start-up pings every configured ID and checks its model number, then, with torque off, sets
+Return Delay Time 0, Drive Mode 0, Operating Mode (position), Min/Max Position Limit (the
+joint limits) and the profiles, puts Goal Position at the present position and enables torque
+(bounded retries, verified by reading back). Each control cycle is one GroupSyncWrite of Goal
+Position and one GroupSyncRead of Present Current/Load, Velocity and Position. Hardware Error
+Status is polled on a slower period, because a sync read drops each servo's error byte.
+
+Faults: a failed transaction is retried (``retries``); a servo with a hardware error is
+logged with the decoded bits, the others are held where they are, the faulty one is rebooted
+and its RAM settings and torque restored. Every fault is charged to an error budget
+(``error_budget`` faults within ``error_window_s``); past it, or when a recovery fails, the
+backend goes to its safe state: torque off everywhere, goals ignored, :meth:`health` not ok.
+Torque is turned off by :meth:`close`, and by an ``atexit`` hook should the process end
+without closing.
+"""
+
+from __future__ import annotations
+
+import atexit
+import collections
+import importlib.resources
+import logging
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import dynamixel_sdk as sdk
+import numpy as np
+import serial
+
+from cambio.kinematics import JOINT_NAMES, HeadDescription
+
+from ..base import Backend, BackendHealth, HardwareError, JointReading
+from . import config as cfg
+from . import control_table as ct
+from . import protocol as p
+
+_COMM_OK = sdk.COMM_SUCCESS
+_RETRYABLE_STATUS = {p.StatusError.CRC}
+_DRAIN_S = 0.002  # after a failed transaction: let late bytes arrive, then drop them
+
+
+def default_config_path() -> str:
+    """The packaged default head configuration (``launch/heads/dynamixel_head.yaml``)."""
+    return str(importlib.resources.files("cambio.launch") / "heads" / "dynamixel_head.yaml")
+
+
+class DynamixelBackend(Backend):
+    """Five servos on one bus. ``config_path`` '' means the packaged default head config;
+    ``port`` overrides the config's port (e.g. an emulator's pty path)."""
+
+    def __init__(self, head: HeadDescription, config_path: str = "", port: str | None = None,
+                 log: logging.Logger | None = None):
+        super().__init__(head, log)
+        self.config = cfg.load(config_path or default_config_path()).with_port(port)
+        if not self.config.port:
+            raise cfg.ConfigError(f"{self.config.source}: no serial port (set 'port' or pass "
+                                  "port:=/dev/ttyUSB0)")
+        self.limits = cfg.resolve(self.config, head)
+        self._servos = self.config.joints  # JOINT_NAMES order
+        self._ph = sdk.PacketHandler(2.0)
+        self._port: sdk.PortHandler | None = None
+        self._write_group: sdk.GroupSyncWrite | None = None
+        self._read_group: sdk.GroupSyncRead | None = None
+        self._error_group: sdk.GroupSyncRead | None = None
+        self._health = BackendHealth()
+        self._faults: collections.deque[float] = collections.deque()
+        self._next_error_poll = 0.0
+        self._warned_ignoring = False
+        n = len(JOINT_NAMES)
+        self._last = JointReading(np.zeros(n), np.zeros(n), 0.0)
+        self.load = np.zeros(n)  # Present Current (A) for XM430, Present Load (fraction) XL430
+        self.stats: collections.Counter[str] = collections.Counter()
+
+    # ---- Backend interface ----
+    def health(self) -> BackendHealth:
+        return self._health
+
+    def _open(self) -> None:
+        path, baud = self.config.port, self.config.baud_rate
+        port = sdk.PortHandler(path)
+        try:
+            port.openPort()
+        except (serial.SerialException, OSError) as exc:
+            raise HardwareError(f"cannot open Dynamixel port {path}: {exc}") from exc
+        self._port = port
+        try:
+            if not port.setBaudRate(baud):
+                raise HardwareError(f"{path}: dynamixel-sdk cannot set {baud} bps")
+            _check_latency_timer(path, self.log)
+            self._start_up()
+        except BaseException:
+            self._close()
+            raise
+        atexit.register(self._torque_off_at_exit)
+
+    def _close(self) -> None:
+        atexit.unregister(self._torque_off_at_exit)
+        if self._port is not None:
+            port, self._port = self._port, None
+            if port.is_open:
+                port.closePort()
+
+    def _set_torque(self, enabled: bool) -> None:
+        if self._port is None:
+            return
+        if not enabled:
+            self._torque_off_all()
+            return
+        if not self._health.ok:
+            raise HardwareError(f"torque stays off: backend is in its safe state "
+                                f"({self._health.message})")
+        for servo in self._servos:
+            self._enable_torque(servo)
+
+    def _write_goals(self, positions: np.ndarray) -> None:
+        if not self._health.ok or self._port is None:
+            if not self._warned_ignoring:
+                self.log.warning("ignoring goals: %s", self._health.message or "port closed")
+                self._warned_ignoring = True
+            return
+        self._send_goal_ticks(self.limits.to_ticks(positions))
+
+    def _read_state(self) -> JointReading:
+        if self._port is None:
+            return self._last
+        now = time.monotonic()
+        if self._health.ok and now >= self._next_error_poll:
+            self._next_error_poll = now + self.config.hardware_error_period_s
+            self._poll_hardware_errors()
+        self._read_block()
+        return self._last
+
+    # ---- start-up ----
+    def _start_up(self) -> None:
+        for servo in self._servos:
+            self._check_model(servo)
+        for servo in self._servos:
+            self._ensure_status_replies(servo)
+            errors = self._read(servo, "hardware_error_status")
+            if errors:
+                self.log.warning("%s: hardware error at start-up (%s); rebooting it",
+                                 servo.label(), ", ".join(p.describe_hardware_error(errors)))
+                self._reboot(servo)
+            self._write(servo, "torque_enable", 0)
+            self._configure(servo)
+        for servo in self._servos:
+            self._enable_torque(servo)
+        self._write_group = sdk.GroupSyncWrite(self._port, self._ph, ct.GOAL_POSITION, 4)
+        self._read_group = self._sync_read_group(ct.STATE_BLOCK_ADDRESS, ct.STATE_BLOCK_SIZE)
+        self._error_group = self._sync_read_group(ct.HARDWARE_ERROR_STATUS, 1)
+        for servo in self._servos:
+            self._write_group.addParam(servo.id, [0, 0, 0, 0])
+        if not self._read_block():
+            raise HardwareError(f"{self.config.port}: first sync read of the servo states failed")
+        self.log.info("dynamixel backend up on %s at %d bps: %s", self.config.port,
+                      self.config.baud_rate, ", ".join(s.label() for s in self._servos))
+
+    def _sync_read_group(self, address: int, size: int) -> sdk.GroupSyncRead:
+        group = sdk.GroupSyncRead(self._port, self._ph, address, size)
+        for servo in self._servos:
+            group.addParam(servo.id)
+        return group
+
+    def _check_model(self, servo: cfg.JointServo) -> None:
+        number = self._call(servo, "ping", lambda: self._ph.ping(self._port, servo.id),
+                            missing_hint=True)
+        if number != servo.model.number:
+            raise HardwareError(
+                f"{servo.label()}: ID {servo.id} on {self.config.port} is a "
+                f"{ct.model_name(number)} (model number {number}), the config expects "
+                f"{servo.model.name} (model number {servo.model.number})")
+        layout = (("present_position", ct.PRESENT_POSITION), ("present_velocity",
+                  ct.PRESENT_VELOCITY), ("goal_position", ct.GOAL_POSITION),
+                  ("hardware_error_status", ct.HARDWARE_ERROR_STATUS))
+        for name, address in layout:
+            if servo.model.item(name).address != address:
+                raise HardwareError(f"{servo.label()}: {name} is not at address {address}")
+
+    def _ensure_status_replies(self, servo: cfg.JointServo) -> None:
+        """Status Return Level 2 (reply to everything); sent without waiting, since a servo at
+        level 0 or 1 would never answer the write itself."""
+        self._recover_port()
+        item = servo.model.item("status_return_level")
+        result = self._ph.write1ByteTxOnly(self._port, servo.id, item.address, 2)
+        time.sleep(_DRAIN_S)
+        self._port.clearPort()
+        if result != _COMM_OK:
+            raise HardwareError(f"{servo.label()}: cannot send Status Return Level: "
+                                f"{self._ph.getTxRxResult(result)}")
+
+    def _configure(self, servo: cfg.JointServo) -> None:
+        """EEPROM items (only where they differ, to spare the flash) and RAM profiles."""
+        k = self._servos.index(servo)
+        wanted = {
+            "return_delay_time": 0,
+            "drive_mode": 0,
+            "operating_mode": ct.POSITION_MODE,
+            "min_position_limit": int(self.limits.min_ticks[k]),
+            "max_position_limit": int(self.limits.max_ticks[k]),
+        }
+        for name, value in wanted.items():
+            current = self._read(servo, name)
+            if current != value:
+                self.log.info("%s: %s %d -> %d", servo.label(), name, current, value)
+                self._write(servo, name, value)
+        self._restore_ram(servo)
+
+    def _restore_ram(self, servo: cfg.JointServo) -> None:
+        """RAM settings lost on reboot: profiles, and Goal Position at the present position."""
+        k = self._servos.index(servo)
+        self._write(servo, "profile_acceleration", int(self.limits.profile_acceleration[k]))
+        self._write(servo, "profile_velocity", int(self.limits.profile_velocity[k]))
+        present = self._read(servo, "present_position")
+        goal = int(np.clip(present, self.limits.min_ticks[k], self.limits.max_ticks[k]))
+        self._write(servo, "goal_position", goal)
+
+    def _enable_torque(self, servo: cfg.JointServo) -> None:
+        for _ in range(self.config.retries + 1):
+            self._write(servo, "torque_enable", 1)
+            if self._read(servo, "torque_enable") == 1:
+                return
+            time.sleep(0.01)
+        raise HardwareError(f"{servo.label()}: torque does not stay enabled "
+                            f"(Hardware Error Status {self._read(servo, 'hardware_error_status')})")
+
+    # ---- each cycle ----
+    def _send_goal_ticks(self, ticks: np.ndarray) -> None:
+        for servo, tick in zip(self._servos, ticks, strict=True):
+            self._write_group.changeParam(servo.id, list(int(tick).to_bytes(4, "little")))
+        for attempt in range(self.config.retries + 1):
+            self._recover_port()
+            result = self._write_group.txPacket()
+            if result == _COMM_OK:
+                return
+            self.stats["goal_retries"] += 1
+            self.log.warning("sync write of goals failed (try %d): %s", attempt + 1,
+                             self._ph.getTxRxResult(result))
+        self._fault("sync write of goal positions keeps failing")
+
+    def _read_block(self) -> bool:
+        group = self._read_group
+        if not self._sync_read(group, "state"):
+            self._diagnose("sync read of present position/velocity/current")
+            return False
+        ids = [s.id for s in self._servos]
+        pos = np.array([group.getData(i, ct.PRESENT_POSITION, 4) for i in ids], dtype=np.int64)
+        vel = np.array([group.getData(i, ct.PRESENT_VELOCITY, 4) for i in ids], dtype=np.int64)
+        load = np.array([group.getData(i, ct.PRESENT_LOAD, 2) for i in ids], dtype=np.int64)
+        pos, vel, load = _signed(pos, 4), _signed(vel, 4), _signed(load, 2)
+        self._last = JointReading(self.limits.to_rad(pos),
+                                  vel * self.limits.direction * ct.VELOCITY_UNIT_RAD_S,
+                                  time.time())
+        self.load = np.array([v * (ct.CURRENT_UNIT_A if s.model.load_unit == "current_A"
+                                   else 1e-3) for v, s in zip(load, self._servos, strict=True)])
+        return True
+
+    def _sync_read(self, group: sdk.GroupSyncRead, what: str) -> bool:
+        for attempt in range(self.config.retries + 1):
+            self._recover_port()
+            result = group.txRxPacket()
+            if result == _COMM_OK:
+                return True
+            self.stats[f"{what}_retries"] += 1
+            self.log.warning("sync read of %s failed (try %d): %s", what, attempt + 1,
+                             self._ph.getTxRxResult(result))
+            self._drain()
+        return False
+
+    def _poll_hardware_errors(self) -> None:
+        group = self._error_group
+        if not self._sync_read(group, "hardware_error"):
+            self._diagnose("sync read of Hardware Error Status")
+            return
+        for servo in self._servos:
+            bits = group.getData(servo.id, ct.HARDWARE_ERROR_STATUS, 1)
+            if bits and self._health.ok:
+                self._recover(servo, bits)
+
+    # ---- faults ----
+    def _recover(self, servo: cfg.JointServo, bits: int) -> None:
+        names = ", ".join(p.describe_hardware_error(bits))
+        self.log.error("%s: hardware error: %s", servo.label(), names)
+        if not self._fault(f"{servo.label()}: {names}"):
+            return
+        self._hold_others(servo)
+        try:
+            self._reboot(servo)
+            self._restore_ram(servo)
+            self._enable_torque(servo)
+        except HardwareError as exc:
+            self._safe_state(f"{servo.label()}: recovery after {names} failed: {exc}")
+            return
+        self.stats["recoveries"] += 1
+        self.log.warning("%s: rebooted and restored after %s", servo.label(), names)
+
+    def _hold_others(self, faulty: cfg.JointServo) -> None:
+        """Goals of the healthy servos at their last measured position while one recovers."""
+        ticks = self.limits.to_ticks(self._last.position)
+        held = [(s, t) for s, t in zip(self._servos, ticks, strict=True) if s is not faulty]
+        for servo, tick in held:
+            try:
+                self._write(servo, "goal_position", int(tick))
+            except HardwareError as exc:
+                self.log.warning("could not hold %s: %s", servo.label(), exc)
+
+    def _reboot(self, servo: cfg.JointServo) -> None:
+        self._call(servo, "reboot", lambda: (None, *self._ph.reboot(self._port, servo.id)))
+        deadline = time.monotonic() + self.config.reboot_timeout_s
+        while time.monotonic() < deadline:
+            time.sleep(0.01)
+            self._recover_port()
+            _, result, _ = self._ph.ping(self._port, servo.id)
+            if result == _COMM_OK:
+                self._ensure_status_replies(servo)
+                return
+        raise HardwareError(f"{servo.label()}: no answer within {self.config.reboot_timeout_s} s "
+                            "of a reboot")
+
+    def _diagnose(self, what: str) -> None:
+        """After a failed group read: name the servos that do not answer, charge the budget."""
+        silent = []
+        for servo in self._servos:
+            self._recover_port()
+            _, result, _ = self._ph.ping(self._port, servo.id)
+            if result != _COMM_OK:
+                silent.append(servo.label())
+        reason = (f"{what} failed; not answering: {', '.join(silent)}" if silent
+                  else f"{what} failed after {self.config.retries + 1} tries")
+        self.log.error("%s", reason)
+        self._fault(reason)
+
+    def _fault(self, reason: str) -> bool:
+        """Charge one fault; returns False when that exhausts the budget (safe state)."""
+        now = time.monotonic()
+        self._faults.append(now)
+        while self._faults and now - self._faults[0] > self.config.error_window_s:
+            self._faults.popleft()
+        self.stats["faults"] += 1
+        if len(self._faults) > self.config.error_budget:
+            self._safe_state(f"error budget exhausted ({len(self._faults)} faults in "
+                             f"{self.config.error_window_s:g} s); last: {reason}")
+            return False
+        return True
+
+    def _safe_state(self, reason: str) -> None:
+        if not self._health.ok:
+            return
+        self._health = BackendHealth(ok=False, message=reason)
+        self.log.error("safe state, torque off: %s", reason)
+        self._torque_off_all()
+
+    def _torque_off_all(self) -> None:
+        """Broadcast Torque Enable 0, then confirm servo by servo (logging, never raising)."""
+        self._recover_port()
+        result = self._ph.write1ByteTxOnly(self._port, p.BROADCAST_ID, ct.TORQUE_ENABLE, 0)
+        if result != _COMM_OK:
+            self.log.error("broadcast torque off failed: %s", self._ph.getTxRxResult(result))
+        for servo in self._servos:
+            try:
+                self._write(servo, "torque_enable", 0)
+            except HardwareError as exc:
+                self.log.error("torque off not confirmed: %s", exc)
+
+    def _torque_off_at_exit(self) -> None:
+        try:
+            self.close()
+        except Exception:  # at interpreter exit there is no one left to tell
+            self.log.exception("torque off at exit failed")
+
+    # ---- transactions ----
+    def _read(self, servo: cfg.JointServo, name: str) -> int:
+        item = servo.model.item(name)
+        fn = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx,
+              4: self._ph.read4ByteTxRx}[item.size]
+        raw = self._call(servo, f"read {name}", lambda: fn(self._port, servo.id, item.address))
+        return ct.to_signed(raw, item.size) if item.signed else raw
+
+    def _write(self, servo: cfg.JointServo, name: str, value: int) -> None:
+        item = servo.model.item(name)
+        fn = {1: self._ph.write1ByteTxRx, 2: self._ph.write2ByteTxRx,
+              4: self._ph.write4ByteTxRx}[item.size]
+        raw = ct.to_unsigned(value, item.size)
+        self._call(servo, f"write {name}={value}",
+                   lambda: (None, *fn(self._port, servo.id, item.address, raw)))
+
+    def _call(self, servo: cfg.JointServo, what: str, op: Callable[[], tuple],
+              missing_hint: bool = False) -> int:
+        """Run ``op`` -> (value, result, error) with retries; HardwareError names the joint."""
+        message = ""
+        for _ in range(self.config.retries + 1):
+            self._recover_port()
+            value, result, error = op()
+            if result == _COMM_OK and not error & 0x7F:
+                return value
+            if result == _COMM_OK:
+                message = f"servo reports {p.describe_status_error(error)}"
+                if error & 0x7F not in _RETRYABLE_STATUS:
+                    break
+            else:
+                message = self._ph.getTxRxResult(result)
+            self.stats["retries"] += 1
+            self._drain()
+        hint = (f" (no status packet: check the ID, that the bus runs at "
+                f"{self.config.baud_rate} bps, power and wiring)" if missing_hint else "")
+        raise HardwareError(f"{servo.label()}: {what} failed on {self.config.port}: "
+                            f"{message}{hint}")
+
+    def _recover_port(self) -> None:
+        """A transaction interrupted (signal, exception) leaves ``is_using`` set forever."""
+        if self._port is not None and self._port.is_using:
+            self.log.warning("port %s was left busy by an interrupted transaction; resetting",
+                             self.config.port)
+            self._port.is_using = False
+            self._port.clearPort()
+            self.stats["port_recoveries"] += 1
+
+    def _drain(self) -> None:
+        time.sleep(_DRAIN_S)
+        self._port.clearPort()
+
+
+def _signed(values: np.ndarray, size: int) -> np.ndarray:
+    bits = 8 * size
+    values = values & ((1 << bits) - 1)
+    return np.where(values >= 1 << (bits - 1), values - (1 << bits), values)
+
+
+def _check_latency_timer(path: str, log: logging.Logger) -> None:
+    """Warn when an FTDI adapter (U2D2, USB2Dynamixel) still has the 16 ms latency timer."""
+    name = os.path.basename(os.path.realpath(path))
+    timer = Path(f"/sys/bus/usb-serial/devices/{name}/latency_timer")
+    try:
+        value = int(timer.read_text().strip())
+    except (OSError, ValueError):
+        return
+    if value > 1:
+        log.warning("%s: USB latency timer is %d ms, which caps the bus at a few cycles per "
+                    "%d ms; set it to 1 ms: echo 1 | sudo tee %s", path, value, value, timer)

@@ -1,0 +1,258 @@
+"""Per-head configuration of the Dynamixel backend, loaded from YAML and validated.
+
+Example (angles in degrees only in keys ending in ``_deg``; everything else SI or servo ticks)::
+
+    port: /dev/ttyUSB0
+    baud_rate: 1000000
+    retries: 2                    # extra tries per bus transaction
+    error_budget: 5               # faults tolerated within error_window_s, then the safe state
+    error_window_s: 10.0
+    hardware_error_period_s: 0.1  # how often Hardware Error Status is polled
+    reboot_timeout_s: 2.0
+    joints:
+      neck_pan: {id: 1, model: xm430-w350, direction: 1, zero_offset: 2048,
+                 lower_deg: -120, upper_deg: 120,
+                 profile_velocity_deg_s: 240, profile_acceleration_deg_s2: 1500}
+      ...
+
+Per joint: ``id`` (0..252), ``model`` (``xm430-w350``/``xm430``, ``xl430-w250``/``xl430``),
+``direction`` (+1 or -1: sign from joint angle to servo ticks), the tick at joint angle 0 as
+``zero_offset`` (ticks) or ``zero_offset_deg`` (servo angle, 0..360), optional limits
+``lower_deg``/``upper_deg`` (default: the head description's) and optional
+``profile_velocity_deg_s``/``profile_acceleration_deg_s2`` (default: the head's maxima).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cambio.kinematics import JOINT_NAMES, HeadDescription
+
+from . import control_table as ct
+
+SDK_BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
+
+_TOP_KEYS = {"port", "baud_rate", "retries", "error_budget", "error_window_s",
+             "hardware_error_period_s", "reboot_timeout_s", "joints"}
+_JOINT_KEYS = {"id", "model", "direction", "zero_offset", "zero_offset_deg", "lower_deg",
+               "upper_deg", "profile_velocity_deg_s", "profile_acceleration_deg_s2"}
+
+
+class ConfigError(ValueError):
+    """A Dynamixel head configuration that cannot be used (names the file and key)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class JointServo:
+    """One joint's servo. Angles in rad, speeds in rad/s, accelerations in rad/s², ticks raw.
+
+    ``lower``/``upper`` and the profiles are None when the head description supplies them.
+    """
+
+    joint: str
+    id: int
+    model: ct.Model
+    direction: int
+    zero_ticks: float
+    lower: float | None = None
+    upper: float | None = None
+    profile_velocity: float | None = None
+    profile_acceleration: float | None = None
+
+    def label(self) -> str:
+        return f"joint {self.joint} (ID {self.id}, {self.model.name})"
+
+
+@dataclasses.dataclass(frozen=True)
+class DynamixelConfig:
+    port: str
+    baud_rate: int = 1_000_000
+    retries: int = 2
+    error_budget: int = 5
+    error_window_s: float = 10.0
+    hardware_error_period_s: float = 0.1
+    reboot_timeout_s: float = 2.0
+    joints: tuple[JointServo, ...] = ()
+    source: str = "dynamixel config"
+
+    @property
+    def ids(self) -> list[int]:
+        return [j.id for j in self.joints]
+
+    def with_port(self, port: str | None) -> DynamixelConfig:
+        return self if not port else dataclasses.replace(self, port=port)
+
+
+@dataclasses.dataclass(frozen=True)
+class ServoLimits:
+    """Resolved per-joint numbers, in JOINT_NAMES order (arrays of length 5)."""
+
+    zero: np.ndarray        # tick at joint angle 0
+    direction: np.ndarray   # ±1
+    min_ticks: np.ndarray   # Min Position Limit written to each servo
+    max_ticks: np.ndarray   # Max Position Limit
+    profile_velocity: np.ndarray      # Profile Velocity register values
+    profile_acceleration: np.ndarray  # Profile Acceleration register values
+
+    def to_ticks(self, q: np.ndarray) -> np.ndarray:
+        """Joint angles (rad) -> integer goal ticks, clipped to the servo position limits."""
+        raw = np.rint(self.zero + self.direction * np.asarray(q, float) / ct.RAD_PER_TICK)
+        return np.clip(raw, self.min_ticks, self.max_ticks).astype(np.int64)
+
+    def to_rad(self, ticks: np.ndarray) -> np.ndarray:
+        return (np.asarray(ticks, float) - self.zero) * self.direction * ct.RAD_PER_TICK
+
+
+def resolve(config: DynamixelConfig, head: HeadDescription) -> ServoLimits:
+    """Servo limits and profiles for ``head``: the config's limits, else the head's.
+
+    Raises ConfigError when a joint's range does not fit the servo's 0..4095 ticks.
+    """
+    zero, direction, lo, hi, vel, acc = [], [], [], [], [], []
+    for servo in config.joints:
+        limits = head.limits[servo.joint]
+        lower = limits.lower if servo.lower is None else servo.lower
+        upper = limits.upper if servo.upper is None else servo.upper
+        ends = sorted(servo.zero_ticks + servo.direction * a / ct.RAD_PER_TICK
+                      for a in (lower, upper))
+        t_lo, t_hi = math.ceil(ends[0] - 1e-9), math.floor(ends[1] + 1e-9)
+        if t_lo < 0 or t_hi > ct.TICKS_PER_REV - 1 or t_lo >= t_hi:
+            raise ConfigError(
+                f"{config.source}: {servo.label()}: limits [{math.degrees(lower):.1f}°, "
+                f"{math.degrees(upper):.1f}°] around zero_offset {servo.zero_ticks:g} map to "
+                f"ticks [{t_lo}, {t_hi}], outside the servo's 0..{ct.TICKS_PER_REV - 1}")
+        zero.append(servo.zero_ticks)
+        direction.append(servo.direction)
+        lo.append(t_lo)
+        hi.append(t_hi)
+        v = limits.max_velocity if servo.profile_velocity is None else servo.profile_velocity
+        a = (limits.max_acceleration if servo.profile_acceleration is None
+             else servo.profile_acceleration)
+        vel.append(min(ct.velocity_to_units(v), servo.model.item("velocity_limit").default))
+        acc.append(min(ct.acceleration_to_units(a), 32767))
+    arr = np.array
+    return ServoLimits(arr(zero, float), arr(direction, float), arr(lo), arr(hi),
+                       arr(vel), arr(acc))
+
+
+def load(path: str | Path) -> DynamixelConfig:
+    import yaml
+
+    try:
+        with open(path) as fh:
+            data = yaml.safe_load(fh)
+    except OSError as exc:
+        raise ConfigError(f"cannot read Dynamixel config {path}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    return from_dict(data if data is not None else {}, source=str(path))
+
+
+def from_dict(data: Any, source: str = "dynamixel config") -> DynamixelConfig:
+    """Validate a mapping (a YAML file's content); every error names the key at fault."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: expected a mapping at the top level")
+    _unknown(data, _TOP_KEYS, source)
+    port = data.get("port", "")
+    if not isinstance(port, str):
+        raise ConfigError(f"{source}: port must be a device path string, got {port!r}")
+    baud = _int(data, "baud_rate", 1_000_000, source)
+    if baud not in SDK_BAUD_RATES:
+        raise ConfigError(f"{source}: baud_rate {baud} is not one dynamixel-sdk can set "
+                          f"(supported: {list(SDK_BAUD_RATES)}; the SDK refuses 4.5 Mbps)")
+    cfg = DynamixelConfig(
+        port=port,
+        baud_rate=baud,
+        retries=_int(data, "retries", 2, source, lo=0),
+        error_budget=_int(data, "error_budget", 5, source, lo=0),
+        error_window_s=_float(data, "error_window_s", 10.0, source, positive=True),
+        hardware_error_period_s=_float(data, "hardware_error_period_s", 0.1, source,
+                                       positive=True),
+        reboot_timeout_s=_float(data, "reboot_timeout_s", 2.0, source, positive=True),
+        joints=_joints(data.get("joints"), source),
+        source=source,
+    )
+    return cfg
+
+
+def _joints(data: Any, source: str) -> tuple[JointServo, ...]:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: 'joints' must map each of {list(JOINT_NAMES)} to its servo")
+    _unknown(data, set(JOINT_NAMES), source, what="joint")
+    missing = [n for n in JOINT_NAMES if n not in data]
+    if missing:
+        raise ConfigError(f"{source}: joints {missing} have no servo (all five are needed)")
+    servos = tuple(_joint(name, data[name], f"{source}: joints.{name}") for name in JOINT_NAMES)
+    seen: dict[int, str] = {}
+    for s in servos:
+        if s.id in seen:
+            raise ConfigError(f"{source}: joints {seen[s.id]} and {s.joint} share ID {s.id}")
+        seen[s.id] = s.joint
+    return servos
+
+
+def _joint(name: str, spec: Any, where: str) -> JointServo:
+    if not isinstance(spec, Mapping):
+        raise ConfigError(f"{where}: expected a mapping with at least 'id'")
+    _unknown(spec, _JOINT_KEYS, where)
+    if "id" not in spec:
+        raise ConfigError(f"{where}: missing 'id'")
+    dxl_id = _int(spec, "id", 0, where, lo=0, hi=252)
+    try:
+        model = ct.model(str(spec.get("model", "xm430-w350")))
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    direction = _int(spec, "direction", 1, where)
+    if direction not in (1, -1):
+        raise ConfigError(f"{where}: direction must be 1 or -1, got {direction}")
+    if "zero_offset" in spec and "zero_offset_deg" in spec:
+        raise ConfigError(f"{where}: give zero_offset (ticks) or zero_offset_deg, not both")
+    if "zero_offset_deg" in spec:
+        zero = _float(spec, "zero_offset_deg", 180.0, where) / 360.0 * ct.TICKS_PER_REV
+    else:
+        zero = float(_int(spec, "zero_offset", ct.CENTER_TICK, where))
+    if not 0 <= zero <= ct.TICKS_PER_REV - 1:
+        raise ConfigError(f"{where}: zero offset {zero:g} ticks is outside 0..4095")
+    lower, upper = (_opt_rad(spec, k, where) for k in ("lower_deg", "upper_deg"))
+    if lower is not None and upper is not None and not lower < upper:
+        raise ConfigError(f"{where}: need lower_deg < upper_deg")
+    return JointServo(name, dxl_id, model, direction, zero, lower, upper,
+                      _opt_rad(spec, "profile_velocity_deg_s", where, positive=True),
+                      _opt_rad(spec, "profile_acceleration_deg_s2", where, positive=True))
+
+
+def _unknown(data: Mapping, known: set[str], where: str, what: str = "key") -> None:
+    for key in data:
+        if key not in known:
+            raise ConfigError(f"{where}: unknown {what} {key!r} (expected one of {sorted(known)})")
+
+
+def _int(data: Mapping, key: str, default: int, where: str, lo: int | None = None,
+         hi: int | None = None) -> int:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{where}: {key} must be an integer, got {value!r}")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ConfigError(f"{where}: {key} must be in [{lo}, {hi}], got {value}")
+    return value
+
+
+def _float(data: Mapping, key: str, default: float, where: str, positive: bool = False) -> float:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{where}: {key} must be a number, got {value!r}")
+    if positive and value <= 0:
+        raise ConfigError(f"{where}: {key} must be > 0, got {value}")
+    return float(value)
+
+
+def _opt_rad(data: Mapping, key: str, where: str, positive: bool = False) -> float | None:
+    if key not in data:
+        return None
+    return math.radians(_float(data, key, 0.0, where, positive=positive))
