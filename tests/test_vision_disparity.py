@@ -5,6 +5,7 @@ import pytest
 
 from cambio.camera import pick
 from cambio.kinematics import HeadDescription
+from cambio.kinematics.inverse import solve_eyes
 from cambio.vision import disparity as dp
 from cambio.vision import fovea as fv
 from cambio.vision import synthetic as sy
@@ -73,11 +74,16 @@ HEAD = HeadDescription()
 FOCAL = 128.0 / np.tan(np.radians(30.0))  # pixels, 256 px over 60°
 
 
+def fixating(point) -> np.ndarray:
+    """Joints that fixate ``point`` with the eyes only (neck at zero)."""
+    return solve_eyes(HEAD, np.asarray(point, dtype=float), 0.0, 0.0).joints(0.0, 0.0)
+
+
 def verge_by_disparity(request_ray, spheres, depth=1.0, max_steps=10):
     """Closed loop: fixate the guess on the ray, measure, correct; returns (depth, steps)."""
     origin, direction = request_ray
     for step in range(1, max_steps + 1):
-        cams = sy.eye_cameras(HEAD, sy.eyes_only_fixation(HEAD, origin + depth * direction))
+        cams = sy.eye_cameras(HEAD, fixating(origin + depth * direction))
         left, _ = sy.render(cams["left"], spheres)
         right, _ = sy.render(cams["right"], spheres)
         result = dp.refine_depth(request_ray, left, cams["left"], right, cams["right"])
@@ -92,7 +98,7 @@ def test_disparity_vergence_reaches_the_zbuffer_fixation(distance):
     """Tolerance: a quarter pixel of disparity, ΔZ = 0.25·Z²/(f·b) (2.8 mm at 0.4 m, 11 mm at
     0.8 m, 39 mm at 1.5 m for the default head). The request is an off-centre pixel of the
     left eye; the guess starts at 1 m."""
-    start = sy.eye_cameras(HEAD, sy.eyes_only_fixation(HEAD, [1.0, 0.0, 0.1]))["left"]
+    start = sy.eye_cameras(HEAD, fixating([1.0, 0.0, 0.1]))["left"]
     pixel = (150.5, 110.5)
     origin, direction = dp.ray(start, *pixel)
     radius = 0.5 * distance
@@ -109,7 +115,7 @@ def test_disparity_vergence_reaches_the_zbuffer_fixation(distance):
 
 
 def test_vergence_on_background_fails_with_a_reason():
-    cams = sy.eye_cameras(HEAD, sy.eyes_only_fixation(HEAD, [1.0, 0.0, 0.1]))
+    cams = sy.eye_cameras(HEAD, fixating([1.0, 0.0, 0.1]))
     left, _ = sy.render(cams["left"], [])
     right, _ = sy.render(cams["right"], [])
     with pytest.raises(dp.DisparityError, match="no textured patch"):

@@ -11,12 +11,12 @@ along each camera's optical axis, ``inf`` on background, as in :class:`cambio.me
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from cambio.camera import camera_info
-from cambio.kinematics import EYES, HeadDescription, eye_poses, optical_pose, rot_y
+from cambio.kinematics import EYES, HeadDescription, eye_poses, optical_pose
 from cambio.messages import CameraInfo
 
 BACKGROUND = 0.3
@@ -91,19 +91,7 @@ def _shade(camera: CameraInfo, spheres: Sequence[TexturedSphere], n: int) -> np.
     return np.repeat(np.round(grey * 255.0).astype(np.uint8)[..., None], 3, axis=-1)
 
 
-def eyes_only_fixation(head: HeadDescription, point: Sequence[float]) -> dict[str, float]:
-    """Joint angles (rad) that fixate both eyes on a world ``point`` with the neck at zero:
-    the shared tilt brings the point into the plane of the baseline, then each eye pans in it.
-    Limits are not checked (synthetic scenes only)."""
-    p = np.asarray(point, dtype=float) - np.asarray(head.tilt_axis_offset)
-    tilt = float(np.arctan2(p[2], p[0]))
-    in_plane = rot_y(tilt)[:3, :3] @ p
-    pans = {e: float(np.arctan2(in_plane[1] - head.eye_y[e], in_plane[0])) for e in EYES}
-    return {"neck_pan": 0.0, "neck_tilt": 0.0, "eye_tilt": tilt,
-            "left_eye_pan": pans["left"], "right_eye_pan": pans["right"]}
-
-
-def eye_cameras(head: HeadDescription, joints: dict[str, float], size: int = 256,
+def eye_cameras(head: HeadDescription, joints: Mapping[str, float] | np.ndarray, size: int = 256,
                 fov_deg: float = 60.0) -> dict[str, CameraInfo]:
     """The two eye cameras (square, centred, ``fov_deg`` wide) at a joint state."""
     poses = eye_poses(head, joints)
