@@ -202,6 +202,14 @@ def graph_processes(master: str) -> list[int]:
     return found
 
 
+def still_alive(pids: list[int], grace_s: float = 2.0) -> list[int]:
+    """Those of ``pids`` still alive after ``grace_s`` (a SIGKILL takes a moment to land)."""
+    deadline = time.monotonic() + grace_s
+    while (left := [p for p in pids if alive(p)]) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return left
+
+
 def _leftovers(graph: LaunchedGraph) -> list[int]:
-    reported = [pid for pids in graph.pids().values() for pid in pids if alive(pid)]
-    return sorted(set(reported) | set(graph_processes(graph.master)))
+    reported = [pid for pids in graph.pids().values() for pid in pids]
+    return still_alive(sorted(set(reported) | set(graph_processes(graph.master))))

@@ -1,0 +1,64 @@
+"""The executor's process handling with plain child commands (no registry, no runtime):
+output forwarding, shutdown from another thread, and nothing left in a node's process group."""
+
+from __future__ import annotations
+
+import io
+import re
+import sys
+import threading
+
+from cambio.launcher.description import LaunchDescription, NodeDescription
+from cambio.launcher.executor import Executor
+from tests.support.graph import still_alive
+
+
+def run_script(scripts: dict[str, str], shutdown_after_s: float | None = None,
+               required: frozenset[str] = frozenset()) -> tuple[int, str, str]:
+    nodes = tuple(NodeDescription(name, "unused", required=name in required) for name in scripts)
+    desc = LaunchDescription("test.yaml", (), {}, nodes)
+    out, err = io.StringIO(), io.StringIO()
+    executor = Executor(desc, "tcp://127.0.0.1:1", registry=None, out=out, err=err,
+                        kill_timeout_s=2.0,
+                        command=lambda node: [sys.executable, "-c", scripts[node.name]])
+    if shutdown_after_s is not None:
+        threading.Timer(shutdown_after_s, executor.request_shutdown).start()
+    code = executor.run()
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_lines_are_prefixed_and_kept_whole() -> None:
+    script = ("import sys\n"
+              "sys.stdout.write('one\\ntw'); sys.stdout.flush()\n"
+              "import time; time.sleep(0.2)\n"
+              "sys.stdout.write('o\\n'); sys.stdout.flush()\n"
+              "sys.stdout.buffer.write(b'bad \\xff byte\\nno newline at the end')\n"
+              "sys.stderr.write('to stderr \\xff\\n')")
+    code, out, err = run_script({"talker": script})
+    assert code == 0
+    assert out.splitlines() == ["[talker] one", "[talker] two", "[talker] bad \ufffd byte",
+                                "[talker] no newline at the end"]
+    assert "[talker] to stderr \xff" in err.splitlines()
+    assert "[launch] talker exited with status 0" in err
+
+
+def test_a_failing_node_fails_the_graph_and_others_run_on() -> None:
+    code, out, _ = run_script({"bad": "raise SystemExit(4)",
+                               "good": "import time; time.sleep(0.5); print('still here')"})
+    assert code == 1 and "[good] still here" in out
+
+
+def test_request_shutdown_from_another_thread_stops_every_node() -> None:
+    script = "import time\nprint('up', flush=True)\ntime.sleep(60)"
+    code, out, err = run_script({"a": script, "b": script}, shutdown_after_s=1.0)
+    assert code == 0 and out.count("up") == 2
+    assert "[launch] a was killed by SIGINT" in err and "[launch] b was killed by SIGINT" in err
+
+
+def test_what_a_node_leaves_in_its_process_group_is_killed() -> None:
+    script = ("import subprocess\n"
+              "p = subprocess.Popen(['sleep', '60'])\n"
+              "print('grandchild', p.pid, flush=True)")
+    code, out, _ = run_script({"parent": script})
+    grandchild = int(re.search(r"grandchild (\d+)", out).group(1))
+    assert code == 0 and still_alive([grandchild]) == []
