@@ -15,8 +15,29 @@ from .head import (
     tilt_pose,
     trans,
 )
+from .inverse import (
+    Displacement,
+    EyeSolution,
+    GazeAngles,
+    centered_neck,
+    centered_pan,
+    centered_tilt,
+    displacement_angles,
+    eye_axes,
+    eye_errors,
+    eye_rotations,
+    eyes_within_limits,
+    fixation_point,
+    gaze_angles,
+    point_in_tilt_axis_frame,
+    solve_eyes,
+)
 
 __all__ = [
+    "Displacement", "EyeSolution", "GazeAngles", "centered_neck", "centered_pan",
+    "centered_tilt", "displacement_angles",
+    "eye_axes", "eye_errors", "eye_rotations", "eyes_within_limits", "fixation_point",
+    "gaze_angles", "point_in_tilt_axis_frame", "solve_eyes",
     "EYES", "JOINT_NAMES", "HeadDescription", "JointLimits", "eye_poses", "joint_vector",
     "neck_pose", "optical_pose", "rot_x", "rot_y", "rot_z", "tilt_pose", "trans",
 ]

@@ -79,30 +79,47 @@ def solve_eyes(head: HeadDescription, point: np.ndarray, neck_pan: float, neck_t
     return EyeSolution(tilt, pans["left"], pans["right"])
 
 
-def centered_neck(head: HeadDescription, point: np.ndarray,
-                  base: np.ndarray | None = None) -> tuple[float, float] | None:
-    """Neck (pan, tilt) (rad) that brings ``point`` onto the plane midway between the eyes
-    with the eye tilt at zero: the pose the thesis turns the neck to ("the neck moves to the
-    target, then the eyes correct"), with symmetric vergence. Joint limits are not applied.
-
-    ``None`` when no such pose puts the point in front of the eyes (it is too close to the
-    neck pivot).
-    """
-    x, y, z = _base_inverse(np.asarray(point, dtype=float), base)
-    ox, oy, oz = head.tilt_axis_offset
-    mid_y = oy + 0.5 * (head.eye_y["left"] + head.eye_y["right"])
+def centered_pan(head: HeadDescription, point: np.ndarray,
+                 base: np.ndarray | None = None) -> float | None:
+    """Neck pan (rad) that puts ``point`` (world, m) on the plane midway between the eyes, so
+    that the eyes converge on it symmetrically. ``None`` when the point is so close to the
+    neck's pan axis that no pan does. Limits are not applied."""
+    x, y, _ = _base_inverse(np.asarray(point, dtype=float), base)
+    mid_y = head.tilt_axis_offset[1] + 0.5 * (head.eye_y["left"] + head.eye_y["right"])
     r = math.hypot(x, y)
     if r <= abs(mid_y):
         return None
-    pan = math.atan2(y, x) - math.asin(mid_y / r)
-    x1 = math.cos(pan) * x + math.sin(pan) * y
+    return math.atan2(y, x) - math.asin(mid_y / r)
+
+
+def centered_tilt(head: HeadDescription, point: np.ndarray, neck_pan: float,
+                  base: np.ndarray | None = None) -> float | None:
+    """Neck tilt (rad) that, with the given neck pan, brings ``point`` level with the eyes
+    (eye tilt zero) and in front of them. ``None`` when no tilt does. Limits are not applied."""
+    x, y, z = _base_inverse(np.asarray(point, dtype=float), base)
+    ox, _, oz = head.tilt_axis_offset
+    x1 = math.cos(neck_pan) * x + math.sin(neck_pan) * y
     rho = math.hypot(x1, z)
     if rho <= abs(oz):
         return None
-    tilt = math.atan2(z, x1) - math.asin(oz / rho)
     if math.sqrt(rho * rho - oz * oz) - ox <= 0:
         return None
-    return pan, tilt
+    return math.atan2(z, x1) - math.asin(oz / rho)
+
+
+def centered_neck(head: HeadDescription, point: np.ndarray,
+                  base: np.ndarray | None = None) -> tuple[float, float] | None:
+    """Neck (pan, tilt) (rad) that centres ``point`` in the head: on the plane midway between
+    the eyes and level with them, so the eyes fixate it with symmetric vergence and no tilt.
+    It is the pose the thesis turns the neck to ("the neck moves to the target, then the eyes
+    correct"). ``None`` when no pose puts the point in front of the eyes (too close to the
+    neck). Joint limits are not applied.
+    """
+    pan = centered_pan(head, point, base)
+    if pan is None:
+        return None
+    tilt = centered_tilt(head, point, pan, base)
+    return None if tilt is None else (pan, tilt)
 
 
 def eyes_within_limits(head: HeadDescription, solution: EyeSolution, tol: float = 1e-9) -> bool:

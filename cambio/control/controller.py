@@ -1,0 +1,311 @@
+"""The gaze controller as a pure library: targets in, joint goals and gaze state out.
+
+``Controller.set_target(point)`` validates a target and plans the movement with the chosen
+coordination policy; ``Controller.tick(dt, position, velocity)`` advances the controller's
+clock by ``dt`` s, takes the measured joints (rad, rad/s, :data:`JOINT_NAMES` order) and
+returns the goals to command and the gaze state. No processes, sockets or clocks of its own,
+so it runs the same under the control node, a benchmark or a test.
+
+The dominant-eye rule (thesis §5.5.3) runs on every tick in which the eyes pan while converged:
+the eye on the side the gaze is moving toward is dominant, and of the two eyes the one whose
+advance would open the angle between the axes (turning away from its partner) may not get ahead
+of where its partner will be, so the vergence never drops below half the smaller of its values
+at the start and the goal of the move. Both eyes thus stay converged whatever lag the motors
+have.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from cambio.kinematics import (
+    JOINT_NAMES,
+    HeadDescription,
+    eye_errors,
+    fixation_point,
+    gaze_angles,
+    solve_eyes,
+)
+from cambio.kinematics.inverse import LEFT_PAN, NECK_PAN, NECK_TILT, RIGHT_PAN
+
+from .policy import EYE_JOINTS, Plan, Policy, Stage, clamp_eyes, make_policy
+from .targets import Rejection, validate_target
+from .timing import TimingConfig
+
+EVENTS = ("saccade_onset", "saccade_done", "motion_done")
+
+
+@dataclasses.dataclass
+class GazeStatus:
+    """The controller's state after a tick (the content of a ``/gaze/state`` message).
+
+    phase: idle, saccade, fixating, fixated, unreachable or invalid. fixation: midpoint of the
+    shortest segment between the measured optical axes (m, world) or None. target (m, world).
+    eye_error: per eye, angle (rad) between its measured axis and the target. vergence,
+    version, tilt (rad) of the measured eyes. events: those of :data:`EVENTS` that happened in
+    this tick, in order. moved: names of the joints the current plan moves.
+    """
+
+    phase: str
+    request_id: int = 0
+    reason: str = ""
+    fixation: np.ndarray | None = None
+    target: np.ndarray | None = None
+    eye_error: dict[str, float] = dataclasses.field(default_factory=dict)
+    vergence: float = 0.0
+    version: float = 0.0
+    tilt: float = 0.0
+    events: list[str] = dataclasses.field(default_factory=list)
+    moved: tuple[str, ...] = ()
+
+
+@dataclasses.dataclass
+class TickOutput:
+    goals: np.ndarray
+    status: GazeStatus
+
+
+@dataclasses.dataclass
+class _Motion:
+    """A plan being executed."""
+
+    plan: Plan
+    tries: int = 1
+    stage: int = 0
+    stage_t0: float = 0.0
+    stage_start: np.ndarray | None = None
+    vergence_floor: float | None = None
+    started: set = dataclasses.field(default_factory=set)
+    finished: set = dataclasses.field(default_factory=set)
+    plan_end: float | None = None
+
+
+class Controller:
+    """Gaze controller for one head (see the module doc).
+
+    head: the head description. policy: ``thesis``, ``human`` or a :class:`Policy`.
+    timing: movement timing and thresholds. base: world_T_base of the head (4×4) or None for
+    the identity. initial: the joint vector the head starts at (rad), held until a target comes.
+    """
+
+    def __init__(self, head: HeadDescription, policy: str | Policy = "thesis",
+                 timing: TimingConfig | None = None, base: np.ndarray | None = None,
+                 initial: Sequence[float] | np.ndarray | None = None):
+        self.head = head
+        self.policy = make_policy(policy) if isinstance(policy, str) else policy
+        self.timing = timing or TimingConfig()
+        self.base = base
+        self.t = 0.0
+        self.command = np.zeros(5) if initial is None else np.array(initial, dtype=float)
+        self.target: np.ndarray | None = None
+        self.request_id = 0
+        self.phase = "idle"
+        self.reason = ""
+        self.moved: tuple[str, ...] = ()
+        self._motion: _Motion | None = None
+        self._events: list[str] = []
+        self._lower = np.array([head.limits[n].lower for n in JOINT_NAMES])
+        self._upper = np.array([head.limits[n].upper for n in JOINT_NAMES])
+        self._done = np.radians([self.timing.neck_done_deg] * 2 + [self.timing.eye_done_deg] * 3)
+
+    # ---- targets ---------------------------------------------------------------------------
+
+    def set_target(self, point: Sequence[float] | np.ndarray, request_id: int = 0
+                   ) -> Rejection | None:
+        """Aim at ``point`` (m, world), interrupting any movement in progress. Returns the
+        Rejection (and holds still) when the target is refused, else None."""
+        self.request_id = request_id
+        checked = validate_target(self.head, point, self.base)
+        if isinstance(checked, Rejection):
+            return self._reject(checked, None)
+        plan = self.policy.plan(self.head, checked, self.command.copy(), self.timing, self.base)
+        if isinstance(plan, Rejection):
+            return self._reject(plan, checked)
+        self.target = checked
+        self.reason = ""
+        self.moved = plan.moved
+        self._start(_Motion(plan))
+        return None
+
+    def stop(self, phase: str, reason: str) -> None:
+        """Abandon the current movement and hold the last command, reporting ``phase``."""
+        self._motion = None
+        self.phase, self.reason = phase, reason
+
+    def _reject(self, rejection: Rejection, point: np.ndarray | None) -> Rejection:
+        self.target = point
+        self.moved = ()
+        self.stop(rejection.phase, rejection.reason)
+        return rejection
+
+    def _start(self, motion: _Motion) -> None:
+        self._motion = motion
+        self.phase = "fixating"
+        self._begin_stage(motion, self.command)
+
+    def _begin_stage(self, motion: _Motion, start: np.ndarray) -> None:
+        motion.stage_t0 = self.t
+        motion.stage_start = start.copy()
+        motion.started, motion.finished = set(), set()
+        motion.vergence_floor = None
+        if motion.stage < len(motion.plan.stages):
+            goal = motion.plan.stages[motion.stage].tracks[0].goal
+            v0 = start[RIGHT_PAN] - start[LEFT_PAN]
+            v1 = goal[RIGHT_PAN] - goal[LEFT_PAN]
+            if v0 > 0 and v1 > 0:
+                motion.vergence_floor = 0.5 * min(v0, v1)
+        else:
+            motion.plan_end = self.t
+
+    # ---- the tick --------------------------------------------------------------------------
+
+    def tick(self, dt: float, position: Sequence[float] | np.ndarray,
+             velocity: Sequence[float] | np.ndarray | None = None) -> TickOutput:
+        """Advance by ``dt`` s with the measured joints; return the goals and the state."""
+        if not dt >= 0:
+            raise ValueError(f"tick: dt must be >= 0 s, got {dt}")
+        q = np.asarray(position, dtype=float)
+        v = np.zeros(5) if velocity is None else np.asarray(velocity, dtype=float)
+        self.t += dt
+        self._events = []
+        if self._motion is not None:
+            self.command = self._advance(self._motion, q, v)
+        self.command = np.clip(self.command, self._lower, self._upper)
+        return TickOutput(self.command.copy(), self._status(q))
+
+    def _advance(self, motion: _Motion, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        stages = motion.plan.stages
+        while motion.stage < len(stages):
+            stage = stages[motion.stage]
+            goals = self._stage_goals(motion, stage, q, v)
+            if not self._stage_done(motion, stage, q, goals):
+                return goals
+            self._finish_tracks(motion, stage, range(len(stage.tracks)))
+            motion.stage += 1
+            self._begin_stage(motion, goals)
+        return self._settle(motion, q, v)
+
+    def _stage_goals(self, motion: _Motion, stage: Stage, q: np.ndarray, v: np.ndarray
+                     ) -> np.ndarray:
+        tau = self.t + self.timing.lookahead_s - motion.stage_t0
+        goals = motion.stage_start.copy()
+        eyes_free = False
+        for i, track in enumerate(stage.tracks):
+            track.sample(motion.stage_start, tau, goals)
+            if track.kind == "saccade" and tau >= track.delay and i not in motion.started:
+                motion.started.add(i)
+                self._events.append("saccade_onset")
+            if stage.vor and track.kind != "neck" and tau >= track.end:
+                eyes_free = True
+        self.phase = "saccade" if any(
+            t.kind == "saccade" and i in motion.started and i not in motion.finished
+            for i, t in enumerate(stage.tracks)) else "fixating"
+        if eyes_free:
+            goals[list(EYE_JOINTS)] = self._vor(q, v)[list(EYE_JOINTS)]
+        self._guard_vergence(motion, goals, q, v)
+        self._check_saccades(motion, stage, q, goals)
+        return goals
+
+    def _vor(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Eye goals that keep the target fixated from the neck pose expected one lookahead
+        ahead of the measured one (counter-rotation to the neck's motion)."""
+        neck = q[[NECK_PAN, NECK_TILT]] + v[[NECK_PAN, NECK_TILT]] * self.timing.lookahead_s
+        neck = np.clip(neck, self._lower[:2], self._upper[:2])
+        sol = clamp_eyes(self.head, solve_eyes(self.head, self.target, neck[0], neck[1],
+                                               self.base))
+        return sol.joints(neck[0], neck[1])
+
+    def _guard_vergence(self, motion: _Motion, goals: np.ndarray, q: np.ndarray,
+                        v: np.ndarray) -> None:
+        """The dominant-eye rule (module doc)."""
+        floor = motion.vergence_floor
+        if floor is None:
+            return
+        h = self.timing.lookahead_s
+        ahead_l = q[LEFT_PAN] + v[LEFT_PAN] * h
+        ahead_r = q[RIGHT_PAN] + v[RIGHT_PAN] * h
+        cap_l = ahead_r - floor
+        if goals[LEFT_PAN] > cap_l:
+            goals[LEFT_PAN] = max(cap_l, min(goals[LEFT_PAN], q[LEFT_PAN]))
+        cap_r = ahead_l + floor
+        if goals[RIGHT_PAN] < cap_r:
+            goals[RIGHT_PAN] = min(cap_r, max(goals[RIGHT_PAN], q[RIGHT_PAN]))
+
+    def _within(self, q: np.ndarray, goals: np.ndarray, joints: Sequence[int]) -> bool:
+        idx = list(joints)
+        return bool(np.all(np.abs(q[idx] - goals[idx]) <= self._done[idx]))
+
+    def _check_saccades(self, motion: _Motion, stage: Stage, q: np.ndarray,
+                        goals: np.ndarray) -> None:
+        elapsed = self.t - motion.stage_t0
+        done = [i for i, t in enumerate(stage.tracks)
+                if t.kind != "neck" and i not in motion.finished and elapsed >= t.end
+                and self._within(q, goals, t.joints)]
+        self._finish_tracks(motion, stage, done)
+
+    def _finish_tracks(self, motion: _Motion, stage: Stage, indices) -> None:
+        for i in indices:
+            if i in motion.finished:
+                continue
+            motion.finished.add(i)
+            if stage.tracks[i].kind == "saccade" and i in motion.started:
+                self._events.append("saccade_done")
+
+    def _stage_done(self, motion: _Motion, stage: Stage, q: np.ndarray, goals: np.ndarray
+                    ) -> bool:
+        elapsed = self.t - motion.stage_t0
+        if elapsed < stage.end:
+            return False
+        if elapsed >= stage.end + self.timing.settle_timeout_s:
+            return True
+        return self._within(q, goals, stage.joints)
+
+    def _settle(self, motion: _Motion, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        goals = self._vor(q, v) if any(s.vor for s in motion.plan.stages) else motion.plan.goal
+        goals = goals.copy()
+        errors = eye_errors(self.head, q, self.target, self.base)
+        tolerance = math.radians(self.timing.eye_done_deg) * 2.0
+        if self._within(q, goals, range(5)) and max(errors.values()) <= tolerance:
+            self._motion = None
+            self.phase = "fixated"
+            self._events.append("motion_done")
+            return goals
+        self.phase = "fixating"
+        if self.t - motion.plan_end < self.timing.settle_timeout_s:
+            return goals
+        return self._retry(motion, q, errors)
+
+    def _retry(self, motion: _Motion, q: np.ndarray, errors: dict[str, float]) -> np.ndarray:
+        """The thesis' loop: plan again from where the head is, a bounded number of times."""
+        worst = max(errors, key=errors.get)
+        if motion.tries >= self.timing.max_tries:
+            off = [f"{JOINT_NAMES[j]} {math.degrees(q[j] - motion.plan.goal[j]):+.2f}°"
+                   for j in range(5) if abs(q[j] - motion.plan.goal[j]) > self._done[j]]
+            self.stop("unreachable", f"did not settle after {motion.tries} tries: {worst} eye "
+                                     f"off by {math.degrees(errors[worst]):.2f}°"
+                      + (f"; joints off goal: {', '.join(off)}" if off else ""))
+            return self.command
+        plan = self.policy.plan(self.head, self.target, q.copy(), self.timing, self.base)
+        if isinstance(plan, Rejection):
+            self.stop(plan.phase, plan.reason)
+            return self.command
+        self.command = q.copy()
+        self._start(_Motion(plan, tries=motion.tries + 1))
+        return self._advance(self._motion, q, np.zeros(5))
+
+    # ---- state -----------------------------------------------------------------------------
+
+    def _status(self, q: np.ndarray) -> GazeStatus:
+        angles = gaze_angles(q)
+        errors = {} if self.target is None else eye_errors(self.head, q, self.target, self.base)
+        return GazeStatus(
+            phase=self.phase, request_id=self.request_id, reason=self.reason,
+            fixation=fixation_point(self.head, q, self.base),
+            target=None if self.target is None else self.target.copy(), eye_error=errors,
+            vergence=angles.vergence, version=angles.version, tilt=angles.tilt,
+            events=list(self._events), moved=self.moved)
+

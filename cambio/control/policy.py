@@ -1,0 +1,344 @@
+"""Eye–neck coordination policies: which joints move toward a target, in which order, how fast.
+
+A policy turns (head, target, current joints) into a :class:`Plan`: stages run one after the
+other; the tracks of a stage run together, each a minimum-jerk move of some joints with its own
+delay and duration. Joint vectors are in :data:`~cambio.kinematics.JOINT_NAMES` order, radians.
+
+- :class:`ThesisPolicy` (``thesis``, the default; thesis §5.4–5.5): vertical before horizontal.
+  Vertically, only the eye tilt moves when the target's elevation relative to the neck is within
+  the eye-tilt limit, else the neck tilts to the target first. Horizontally, only the eyes move
+  when both can reach the target without passing their pan limits (the vergence intersection
+  area), else the neck pans to the target first and the eyes then converge symmetrically. The
+  four sub-tasks repeat, a bounded number of tries, until every joint is within its limits;
+  otherwise the target is ``unreachable``.
+- :class:`HumanPolicy` (``human``): eyes lead with a saccade; for gaze shifts larger than
+  ``head_threshold_deg`` the head follows, taking a share that grows with amplitude while the
+  eyes' share levels off (Freedman & Sparks 1997), and the eyes counter-rotate while the neck
+  moves (VOR) so the gaze stays on the target.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from cambio.kinematics import (
+    JOINT_NAMES,
+    EyeSolution,
+    HeadDescription,
+    centered_pan,
+    centered_tilt,
+    displacement_angles,
+    eye_rotations,
+    eyes_within_limits,
+    solve_eyes,
+)
+from cambio.kinematics.inverse import EYE_TILT, LEFT_PAN, NECK_PAN, NECK_TILT, RIGHT_PAN
+
+from .targets import Rejection
+from .timing import TimingConfig, minimum_jerk
+
+MOVE_EPS = 1e-7  # rad: smaller changes are not moves
+EYE_JOINTS = (EYE_TILT, LEFT_PAN, RIGHT_PAN)
+NECK_JOINTS = (NECK_PAN, NECK_TILT)
+
+
+@dataclasses.dataclass(frozen=True)
+class Track:
+    """A minimum-jerk move of ``joints`` to ``goal`` (full joint vector; only ``joints`` count),
+    starting ``delay`` s into its stage and lasting ``duration`` s. ``kind``: ``saccade``,
+    ``pursuit`` (eyes) or ``neck``."""
+
+    joints: tuple[int, ...]
+    goal: np.ndarray
+    delay: float
+    duration: float
+    kind: str
+
+    @property
+    def end(self) -> float:
+        return self.delay + self.duration
+
+    def sample(self, start: np.ndarray, tau: float, out: np.ndarray) -> None:
+        """Write this track's joints at ``tau`` s into the stage, from ``start``, into ``out``."""
+        s = minimum_jerk((tau - self.delay) / self.duration) if self.duration > 0 else 1.0
+        idx = list(self.joints)
+        out[idx] = start[idx] + s * (self.goal[idx] - start[idx])
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """Tracks that run together. With ``vor``, once the eye track has ended the eyes keep the
+    target fixated from the measured neck pose (vestibulo-ocular counter-rotation)."""
+
+    tracks: tuple[Track, ...]
+    vor: bool = False
+
+    @property
+    def end(self) -> float:
+        return max(t.end for t in self.tracks)
+
+    @property
+    def joints(self) -> tuple[int, ...]:
+        return tuple(sorted({j for t in self.tracks for j in t.joints}))
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """How to reach ``goal`` (the final joint vector) from ``start``."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    stages: tuple[Stage, ...]
+
+    @property
+    def moved(self) -> tuple[str, ...]:
+        return tuple(n for i, n in enumerate(JOINT_NAMES)
+                     if abs(self.goal[i] - self.start[i]) > MOVE_EPS)
+
+    @property
+    def duration(self) -> float:
+        return sum(s.end for s in self.stages)
+
+
+def clamp_eyes(head: HeadDescription, sol: EyeSolution) -> EyeSolution:
+    """``sol`` within the eye limits, shifting both pans together (keeping the vergence) where
+    one pan is out of range; each pan is clamped on its own only when the vergence itself is
+    beyond what the limits allow."""
+    lim = head.limits
+    ll, lr = lim["left_eye_pan"], lim["right_eye_pan"]
+    lo = max(ll.lower - sol.left_pan, lr.lower - sol.right_pan)
+    hi = min(ll.upper - sol.left_pan, lr.upper - sol.right_pan)
+    tilt = lim["eye_tilt"].clamp(sol.eye_tilt)
+    if lo <= hi:
+        shift = min(max(0.0, lo), hi)
+        return EyeSolution(tilt, sol.left_pan + shift, sol.right_pan + shift)
+    return EyeSolution(tilt, ll.clamp(sol.left_pan), lr.clamp(sol.right_pan))
+
+
+def _joint_limits(head: HeadDescription, joints: tuple[int, ...]) -> tuple[float, float]:
+    lims = [head.limits[JOINT_NAMES[j]] for j in joints]
+    return min(x.max_velocity for x in lims), min(x.max_acceleration for x in lims)
+
+
+def eye_track(head: HeadDescription, timing: TimingConfig, joints: tuple[int, ...],
+              start: np.ndarray, goal: np.ndarray, delay: float = 0.0) -> Track:
+    """A saccade or pursuit of the eye ``joints`` from ``start`` to ``goal``; its amplitude is
+    the larger of the two eyes' rotation in the head."""
+    target = start.copy()
+    target[list(joints)] = goal[list(joints)]
+    amplitude = max(eye_rotations(start, target).values())
+    duration, kind = timing.eye_duration(amplitude, *_joint_limits(head, joints))
+    return Track(joints, target, delay, duration, kind)
+
+
+def neck_track(head: HeadDescription, timing: TimingConfig, joints: tuple[int, ...],
+               start: np.ndarray, goal: np.ndarray, delay: float = 0.0) -> Track:
+    target = start.copy()
+    target[list(joints)] = goal[list(joints)]
+    amplitude = float(np.linalg.norm([target[j] - start[j] for j in joints]))
+    duration = timing.neck_duration(amplitude, *_joint_limits(head, joints))
+    return Track(joints, target, delay, duration, "neck")
+
+
+def _moves(start: np.ndarray, goal: np.ndarray, joints: tuple[int, ...]) -> tuple[int, ...]:
+    return tuple(j for j in joints if abs(goal[j] - start[j]) > MOVE_EPS)
+
+
+def _deg(x: float) -> str:
+    return f"{math.degrees(x):.1f}°"
+
+
+def _limit_reason(head: HeadDescription, point: np.ndarray, q: np.ndarray) -> str:
+    """Which joints a pose would need beyond their limits, and where the neck stands."""
+    parts = []
+    for j in EYE_JOINTS:
+        name = JOINT_NAMES[j]
+        lim = head.limits[name]
+        if not lim.contains(q[j]):
+            parts.append(f"{name} {_deg(q[j])} (limits {_deg(lim.lower)}..{_deg(lim.upper)})")
+    neck = []
+    for j in NECK_JOINTS:
+        lim = head.limits[JOINT_NAMES[j]]
+        at = " at its limit" if min(abs(q[j] - lim.lower), abs(q[j] - lim.upper)) < 1e-9 else ""
+        neck.append(f"{JOINT_NAMES[j]} {_deg(q[j])}{at}")
+    where = "[" + ", ".join(f"{v:.3f}" for v in point) + "]"
+    return f"target {where} is beyond reach: it needs {'; '.join(parts)} with {', '.join(neck)}"
+
+
+def thesis_neck(head: HeadDescription, point: np.ndarray, neck_pan: float, neck_tilt: float,
+                tries: int, base: np.ndarray | None = None) -> np.ndarray | Rejection:
+    """The thesis' four sub-tasks, repeated at most ``tries`` times: the joint vector that
+    fixates ``point`` moving the neck only where the eyes cannot do it alone."""
+    lim = head.limits
+    pan, tilt = neck_pan, neck_tilt
+    sol = solve_eyes(head, point, pan, tilt, base)
+    for _ in range(max(1, tries)):
+        if not lim["eye_tilt"].contains(sol.eye_tilt):
+            centred = centered_tilt(head, point, pan, base)
+            if centred is not None:
+                tilt = lim["neck_tilt"].clamp(centred)
+                sol = solve_eyes(head, point, pan, tilt, base)
+        if not (lim["left_eye_pan"].contains(sol.left_pan)
+                and lim["right_eye_pan"].contains(sol.right_pan)):
+            centred = centered_pan(head, point, base)
+            if centred is not None:
+                pan = lim["neck_pan"].clamp(centred)
+                sol = solve_eyes(head, point, pan, tilt, base)
+        if eyes_within_limits(head, sol):
+            return sol.joints(pan, tilt)
+    return Rejection("unreachable", _limit_reason(head, point, sol.joints(pan, tilt)))
+
+
+class Policy:
+    """Base of the coordination policies."""
+
+    name = ""
+
+    def plan(self, head: HeadDescription, point: np.ndarray, start: np.ndarray,
+             timing: TimingConfig, base: np.ndarray | None = None) -> Plan | Rejection:
+        raise NotImplementedError
+
+
+class ThesisPolicy(Policy):
+    """Vertical before horizontal; neck first only where the eyes cannot reach (module doc)."""
+
+    name = "thesis"
+    ORDER = ((NECK_TILT,), (EYE_TILT,), (NECK_PAN,), (LEFT_PAN, RIGHT_PAN))
+
+    def plan(self, head: HeadDescription, point: np.ndarray, start: np.ndarray,
+             timing: TimingConfig, base: np.ndarray | None = None) -> Plan | Rejection:
+        goal = thesis_neck(head, point, start[NECK_PAN], start[NECK_TILT], timing.max_tries, base)
+        if isinstance(goal, Rejection):
+            return goal
+        stages, q = [], start.copy()
+        for joints in self.ORDER:
+            moving = _moves(q, goal, joints)
+            if not moving:
+                continue
+            make = neck_track if moving[0] in NECK_JOINTS else eye_track
+            track = make(head, timing, joints, q, goal)
+            stages.append(Stage((track,)))
+            q = track.goal
+        return Plan(start.copy(), goal, tuple(stages))
+
+
+class HumanPolicy(Policy):
+    """Eyes lead, the head follows large shifts, the eyes counter-rotate (module doc)."""
+
+    name = "human"
+
+    def plan(self, head: HeadDescription, point: np.ndarray, start: np.ndarray,
+             timing: TimingConfig, base: np.ndarray | None = None) -> Plan | Rejection:
+        goal = self._goal(head, point, start, timing, base)
+        if isinstance(goal, Rejection):
+            return goal
+        neck_moves = _moves(start, goal, NECK_JOINTS)
+        if not neck_moves:
+            if not _moves(start, goal, EYE_JOINTS):
+                return Plan(start.copy(), goal, ())
+            return Plan(start.copy(), goal, (Stage((eye_track(head, timing, EYE_JOINTS, start,
+                                                                goal),)),))
+        neck = neck_track(head, timing, NECK_JOINTS, start, goal, delay=timing.head_delay_s)
+        eyes = self._saccade(head, timing, point, start, neck, base)
+        return Plan(start.copy(), goal, (Stage((eyes, neck), vor=True),))
+
+    @staticmethod
+    def _saccade(head: HeadDescription, timing: TimingConfig, point: np.ndarray,
+                 start: np.ndarray, neck: Track, base: np.ndarray | None) -> Track:
+        """The eye saccade, landing where the eyes fixate the target given the neck pose
+        planned for the saccade's end (within the eye limits)."""
+        landing = neck.goal.copy()
+        for _ in range(3):
+            track = eye_track(head, timing, EYE_JOINTS, start, landing)
+            q_neck = start.copy()
+            neck.sample(start, track.end, q_neck)
+            sol = clamp_eyes(head, solve_eyes(head, point, q_neck[NECK_PAN], q_neck[NECK_TILT],
+                                              base))
+            landing = sol.joints(q_neck[NECK_PAN], q_neck[NECK_TILT])
+        return eye_track(head, timing, EYE_JOINTS, start, landing)
+
+    @staticmethod
+    def _goal(head: HeadDescription, point: np.ndarray, start: np.ndarray,
+              timing: TimingConfig, base: np.ndarray | None) -> np.ndarray | Rejection:
+        """Final pose: the head takes ``head_slope``·(G − threshold) of a G-degree gaze shift
+        (more when the eyes could not reach the target from there)."""
+        thesis = thesis_neck(head, point, start[NECK_PAN], start[NECK_TILT], timing.max_tries,
+                             base)
+        if isinstance(thesis, Rejection):
+            return thesis
+        shift = math.degrees(max(d.total for d in displacement_angles(head, start, point,
+                                                                        base).values()))
+        head_share = timing.head_slope * max(0.0, shift - timing.head_threshold_deg)
+        full = _full_neck(head, point, start, base)
+        if full is None:
+            return thesis
+        span = math.degrees(float(np.hypot(*(full - start[:2]))))
+        fraction = min(1.0, head_share / span) if span > 0 else 0.0
+
+        for margin in (timing.eye_range_fraction, 1.0):
+            def pose(f: float, margin: float = margin) -> np.ndarray | None:
+                neck = start[:2] + f * (full - start[:2])
+                sol = solve_eyes(head, point, neck[0], neck[1], base)
+                return sol.joints(*neck) if _comfortable(head, sol, margin) else None
+
+            found = pose(fraction)
+            if found is None:
+                found = _least_feasible(pose, fraction)
+            if found is not None:
+                return found
+        return thesis
+
+
+def _comfortable(head: HeadDescription, sol: EyeSolution, margin: float) -> bool:
+    """Eyes within their limits, with the mean pan and the tilt within ``margin`` of their
+    ranges (the eyes' share of a gaze shift levels off before the limits)."""
+    if not eyes_within_limits(head, sol):
+        return False
+    lim = head.limits
+    version = 0.5 * (sol.left_pan + sol.right_pan)
+    pan_range = 0.5 * (lim["left_eye_pan"].upper - lim["right_eye_pan"].lower)
+    return (abs(version) <= margin * pan_range + 1e-12
+            and lim["eye_tilt"].lower * margin - 1e-12 <= sol.eye_tilt
+            <= lim["eye_tilt"].upper * margin + 1e-12)
+
+
+def _full_neck(head: HeadDescription, point: np.ndarray, start: np.ndarray,
+               base: np.ndarray | None) -> np.ndarray | None:
+    lim = head.limits
+    pan = centered_pan(head, point, base)
+    if pan is None:
+        return None
+    pan = lim["neck_pan"].clamp(pan)
+    tilt = centered_tilt(head, point, pan, base)
+    return None if tilt is None else np.array([pan, lim["neck_tilt"].clamp(tilt)])
+
+
+def _least_feasible(pose: Callable[[float], np.ndarray | None], low: float,
+                    steps: int = 20) -> np.ndarray | None:
+    """Bisection for the smallest head fraction in [low, 1] whose pose is feasible."""
+    best = pose(1.0)
+    if best is None:
+        return None
+    lo, hi = low, 1.0
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        found = pose(mid)
+        if found is None:
+            lo = mid
+        else:
+            hi, best = mid, found
+    return best
+
+
+POLICIES: dict[str, type[Policy]] = {"thesis": ThesisPolicy, "human": HumanPolicy}
+
+
+def make_policy(name: str) -> Policy:
+    try:
+        return POLICIES[name]()
+    except KeyError:
+        raise ValueError(f"unknown policy {name!r} (expected one of {sorted(POLICIES)})") from None

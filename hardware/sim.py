@@ -1,0 +1,121 @@
+"""The ``sim`` backend: five simulated position-controlled motors.
+
+Each motor moves toward its latest goal as fast as its velocity and acceleration limits (from
+the head description) allow, braking so as to stop on the goal: the time-optimal law of a servo
+with a trapezoidal profile. Goals take effect ``latency_s`` after they are written. The motors
+are integrated in steps of at most ``step_s`` up to the time of each read or write, taken from
+``clock`` (``time.monotonic`` by default; a test passes its own to run faster than real time).
+With torque off a motor stops where it is.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from cambio.kinematics import JOINT_NAMES, HeadDescription
+
+from .base import Backend, BackendHealth, HardwareError, JointReading
+
+
+class SimBackend(Backend):
+    """Simulated motors (module doc). ``initial``: starting positions (rad), default zeros."""
+
+    def __init__(self, head: HeadDescription, latency_s: float = 0.0, step_s: float = 0.001,
+                 clock: Callable[[], float] = time.monotonic,
+                 initial: Sequence[float] | np.ndarray | None = None,
+                 log: logging.Logger | None = None):
+        super().__init__(head, log)
+        if not (math.isfinite(latency_s) and latency_s >= 0):
+            raise ValueError(f"sim backend: latency_s must be >= 0 s, got {latency_s}")
+        if not (math.isfinite(step_s) and step_s > 0):
+            raise ValueError(f"sim backend: step_s must be > 0 s, got {step_s}")
+        self.latency_s = float(latency_s)
+        self.step_s = float(step_s)
+        self._clock = clock
+        n = len(JOINT_NAMES)
+        start = np.zeros(n) if initial is None else self.clamp(np.asarray(initial, dtype=float))
+        self._pos = start.copy()
+        self._vel = np.zeros(n)
+        self._goal = start.copy()
+        self._vmax = np.array([head.limits[j].max_velocity for j in JOINT_NAMES])
+        self._amax = np.array([head.limits[j].max_acceleration for j in JOINT_NAMES])
+        self._queue: collections.deque[tuple[float, np.ndarray]] = collections.deque()
+        self._t: float | None = None
+        self._torque = False
+        self._open_flag = False
+        self._health = BackendHealth()
+
+    # ---- Backend interface ----
+    def _open(self) -> None:
+        self._t = self._clock()
+        self._open_flag = True
+        self._torque = True
+
+    def _close(self) -> None:
+        self._open_flag = False
+
+    def _set_torque(self, enabled: bool) -> None:
+        self._advance()
+        if enabled and not self._health.ok:
+            raise HardwareError(f"torque stays off: {self._health.message}")
+        self._torque = bool(enabled)
+        if not enabled:
+            self._vel[:] = 0.0
+            self._goal = self._pos.copy()
+            self._queue.clear()
+
+    def _write_goals(self, positions: np.ndarray) -> None:
+        self._require_open()
+        self._advance()
+        if self._torque:
+            self._queue.append((self._t + self.latency_s, positions.copy()))
+
+    def _read_state(self) -> JointReading:
+        self._require_open()
+        self._advance()
+        return JointReading(self._pos.copy(), self._vel.copy(), self._t)
+
+    def health(self) -> BackendHealth:
+        return self._health
+
+    # ---- simulation ----
+    def fail(self, message: str) -> None:
+        """Go to the safe state as a real backend does on a fault: torque off, health not ok."""
+        self._health = BackendHealth(False, message)
+        self._set_torque(False)
+
+    def _require_open(self) -> None:
+        if not self._open_flag:
+            raise HardwareError("sim backend is not open")
+
+    def _advance(self) -> None:
+        if self._t is None:
+            return
+        now = self._clock()
+        while self._t < now:
+            if self._queue and self._queue[0][0] <= self._t:
+                self._goal = self._queue.popleft()[1]
+                continue
+            until = min(now, self._queue[0][0]) if self._queue else now
+            while self._t < until:
+                h = min(self.step_s, until - self._t)
+                if self._torque:
+                    self._step(h)
+                self._t = until if h == until - self._t else self._t + h
+        while self._queue and self._queue[0][0] <= self._t:
+            self._goal = self._queue.popleft()[1]
+
+    def _step(self, h: float) -> None:
+        """One step of the time-optimal approach to the goal (velocity, then position)."""
+        err = self._goal - self._pos
+        stop_speed = np.sqrt(2.0 * self._amax * np.abs(err))
+        wanted = np.sign(err) * np.minimum(np.minimum(self._vmax, stop_speed), np.abs(err) / h)
+        dv = np.clip(wanted - self._vel, -self._amax * h, self._amax * h)
+        self._vel = self._vel + dv
+        self._pos = self._pos + self._vel * h
