@@ -149,7 +149,9 @@ class GazeState(Message):
 @dataclass(kw_only=True)
 class Fovea(Message):
     """The multi-resolution fovea: ``images`` is 2×4×32×32 float32 (eye: left, right; level 0 =
-    whole 256 window at 1/8 ... level 3 = central 32 at full resolution), grey levels in [0, 1]."""
+    whole 256 window at 1/8 ... level 3 = central 32 at full resolution), grey levels in [0, 1].
+    center: per eye (``left``/``right``), the attention window's centre [u, v] in that eye's
+    image coordinates (pixels, continuous; the image centre for a centred camera)."""
 
     SCHEMA = "cambio/Fovea"
     header: Header = field(default_factory=_header)

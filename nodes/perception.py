@@ -1,0 +1,314 @@
+"""The perception node (thesis' Percepção Visual): fovea, features and attention targets.
+
+Subscribes:
+- ``/attention/request`` (AttentionRequest, keep all): where to look — a pixel of a named
+  camera, a world point (m) or a scene object's name.
+- ``/env/{left,right,overview}/image`` and ``/depth`` (Image, Depth; latest only): the eyes'
+  and the overview camera's frames, with intrinsics and world pose.
+- ``/env/scene`` (Scene, latest only): the objects' names, centres and sizes.
+- ``/gaze/state`` (GazeState, keep all): control's progress; a ``motion_done`` event (or a
+  change to ``fixated``) is a fixation, after which the next pair of eye images is analysed.
+
+Publishes:
+- ``/gaze/target`` (GazeTarget): the world point (m) a request resolves to.
+- ``/gaze/state`` (GazeState) with phase ``no_surface`` or ``invalid`` and the reason, for a
+  request that resolves to nothing (background, outside the image, stale or missing depth,
+  unknown object...); nothing is sent to control then.
+- ``/perception/fovea`` (Fovea: 2×4×32×32 grey levels) and ``/perception/features``
+  (Features: 96 values, layout in the message): for the first eye-image pair after each
+  fixation, and at ``features_rate_hz`` in between.
+
+``vergence_source`` picks where a target's depth comes from:
+
+- ``zbuffer`` (the thesis): from the depth image, in one step (:mod:`cambio.vision.target`).
+- ``disparity`` (the baseline): from the eye images alone. A pixel request gives a ray (from
+  its camera's pose); an object request gives the ray from the reference eye through the
+  object's centre (scene data is used for the direction only); a world request passes
+  through. The node then verges along the ray: it publishes a GazeTarget at a guessed depth
+  (the current fixation's distance along the ray, else ``disparity_initial_depth_m``) with
+  ``request_id`` 0 and source ``disparity_step``, waits until control reports that point
+  fixated, measures the disparity between the two foveas in the next eye images (coarse to
+  fine NCC, :mod:`cambio.vision.disparity`), corrects the depth and repeats until the
+  disparity is zero within ``disparity_tolerance_px`` (pixels of the finest fovea level that
+  matched). Only then does it publish the target with the request's id and source
+  ``disparity``, so that whoever waits on that id sees the converged fixation. The reference
+  eye is the right one for a right-eye pixel, the left one otherwise. No texture, no
+  correlation, control refusing a step, a step not fixated within
+  ``disparity_step_timeout_s`` or no convergence in ``disparity_max_steps`` ends the request
+  with a ``no_surface``/``invalid`` state and the reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from cambio import messages as m
+from cambio.messages import topics
+from cambio.runtime import KeepAll, Latest, Node, Param
+from cambio.vision import disparity as dp
+from cambio.vision.features import LAYOUT, feature_vector
+from cambio.vision.fovea import binocular_fovea
+from cambio.vision.target import (
+    TargetError,
+    find_object,
+    resolve_object,
+    resolve_pixel,
+    resolve_world,
+)
+
+EYES = ("left", "right")
+SAME_POINT_M = 1e-6
+"""Two target points closer than this (m) are the same target."""
+
+
+@dataclasses.dataclass
+class _Vergence:
+    """A request being resolved by disparity vergence along a ray (world frame, m)."""
+
+    request: m.AttentionRequest
+    origin: np.ndarray
+    direction: np.ndarray
+    reference: str
+    depth: float
+    sent_at: float = 0.0
+    settled_at: float | None = None
+    steps: int = 0
+
+    @property
+    def point(self) -> np.ndarray:
+        return self.origin + self.depth * self.direction
+
+
+class PerceptionNode(Node):
+    """Fovea, features and attention targets (see the module docstring)."""
+
+    TYPE = "perception"
+    PARAMS = (
+        Param("vergence_source", str, "zbuffer", "where a target's depth comes from",
+              choices=("zbuffer", "disparity")),
+        Param("depth_max_age_s", float, 0.5, "oldest depth (or, for disparity, image) frame "
+              "a request may use (s)", min=0.0),
+        Param("features_rate_hz", float, 2.0, "rate of fovea + features between fixations "
+              "(Hz); 0 = at fixations only", min=0.0),
+        Param("object_cameras", list, ["left", "right", "overview"],
+              "cameras tried in turn to find an object's visible surface"),
+        Param("disparity_initial_depth_m", float, 1.0, "first depth guess along the ray when "
+              "the current fixation gives none (m)", min=0.05),
+        Param("disparity_tolerance_px", float, 0.5, "disparity counted as zero (pixels of the "
+              "finest fovea level matched)", min=0.01),
+        Param("disparity_max_steps", int, 8, "vergence steps before giving up", min=1),
+        Param("disparity_step_timeout_s", float, 3.0, "wait for control to fixate one step (s)",
+              min=0.1),
+    )
+
+    def on_start(self) -> None:
+        self.images: dict[str, m.Image] = {}
+        self.depths: dict[str, m.Depth] = {}
+        self.scene: m.Scene | None = None
+        self.fixation: np.ndarray | None = None
+        self._phase = ""
+        self._features_after: float | None = None
+        self._published_pair: tuple[int, int] = (-1, -1)
+        self._vergence: _Vergence | None = None
+        for topic, kind in ((topics.GAZE_TARGET, m.GazeTarget), (topics.GAZE_STATE, m.GazeState),
+                            (topics.FOVEA, m.Fovea), (topics.FEATURES, m.Features)):
+            self.advertise(topic, kind)
+        for cam in topics.CAMERAS:
+            self.subscribe(topics.image_topic(cam), m.Image,
+                           lambda msg, c=cam: self.on_image(c, msg), queue=Latest(1))
+            self.subscribe(topics.depth_topic(cam), m.Depth,
+                           lambda msg, c=cam: self.depths.__setitem__(c, msg), queue=Latest(1))
+        self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
+        self.subscribe(topics.GAZE_STATE, m.GazeState, self.on_gaze_state, queue=KeepAll())
+        self.subscribe(topics.ATTENTION_REQUEST, m.AttentionRequest, self.on_request,
+                       queue=KeepAll())
+        if self.params["features_rate_hz"] > 0:
+            self.timer(self.params["features_rate_hz"], self.publish_features)
+        self.timer(10.0, self.check_vergence_timeout)
+
+    # --- inputs ----------------------------------------------------------------------------
+
+    def on_scene(self, msg: m.Scene) -> None:
+        self.scene = msg
+
+    def on_image(self, camera: str, msg: m.Image) -> None:
+        self.images[camera] = msg
+        if camera not in EYES:
+            return
+        if self._features_after is not None and self._pair_since(self._features_after):
+            self._features_after = None
+            self.publish_features()
+        v = self._vergence
+        if v is not None and v.settled_at is not None and self._pair_since(v.settled_at):
+            self.vergence_step()
+
+    def on_gaze_state(self, msg: m.GazeState) -> None:
+        if msg.fixation is not None:
+            self.fixation = np.asarray(msg.fixation, dtype=float)
+        if msg.phase == "fixated" and (msg.event == "motion_done" or self._phase != "fixated"):
+            self._features_after = msg.header.stamp
+        self._phase = msg.phase
+        v = self._vergence
+        if v is None or msg.request_id != 0 or msg.header.stamp < v.sent_at:
+            return
+        on_step = msg.target is not None and np.linalg.norm(
+            np.asarray(msg.target) - v.point) < SAME_POINT_M
+        if msg.phase == "fixated" and on_step and v.settled_at is None:
+            v.settled_at = msg.header.stamp
+        elif msg.phase in ("unreachable", "invalid") and (on_step or msg.target is None):
+            self._fail(msg.phase, f"disparity vergence, step {v.steps + 1}: control refused "
+                                  f"{_fmt(v.point)}: {msg.reason}")
+
+    def on_request(self, req: m.AttentionRequest) -> None:
+        self._vergence = None  # a new request replaces one in progress
+        try:
+            if self.params["vergence_source"] == "disparity" and req.kind in ("pixel", "object"):
+                self._start_vergence(req)
+            else:
+                self._send_target(req, self._resolve(req), "zbuffer")
+        except TargetError as exc:
+            self._answer_failure(req, exc.phase, exc.reason)
+
+    # --- Z-buffer path ---------------------------------------------------------------------
+
+    def _resolve(self, req: m.AttentionRequest) -> np.ndarray:
+        now, age = self.now(), self.params["depth_max_age_s"]
+        if req.kind == "world":
+            return resolve_world(req.world)
+        if req.kind == "pixel":
+            self._check_camera(req.camera)
+            return resolve_pixel(req.camera, req.pixel, self.depths, now, age)
+        if req.kind == "object":
+            cameras = [str(c) for c in self.params["object_cameras"]]
+            point, camera = resolve_object(req.object, self.scene, self.depths, cameras, now, age)
+            self.log.info("request %d: object %r seen by camera %r", req.request_id, req.object,
+                          camera)
+            return point
+        raise TargetError("invalid", f"unknown request kind {req.kind!r} "
+                                     "(expected pixel, world or object)")
+
+    @staticmethod
+    def _check_camera(camera: str) -> None:
+        if camera not in topics.CAMERAS:
+            raise TargetError("invalid", f"unknown camera {camera!r} "
+                                         f"(expected one of {list(topics.CAMERAS)})")
+
+    # --- disparity path --------------------------------------------------------------------
+
+    def _start_vergence(self, req: m.AttentionRequest) -> None:
+        reference = "right" if req.kind == "pixel" and req.camera == "right" else "left"
+        if req.kind == "pixel":
+            self._check_camera(req.camera)
+            if req.pixel is None or len(req.pixel) != 2 or not np.all(np.isfinite(req.pixel)):
+                raise TargetError("invalid", f"a pixel request needs two finite numbers [u, v], "
+                                             f"got {req.pixel!r}")
+            cam = self._fresh_image(req.camera).camera
+            u, v = req.pixel
+            if not (0 <= u < cam.width and 0 <= v < cam.height):
+                raise TargetError("invalid", f"camera {req.camera!r}: pixel ({u}, {v}) is outside "
+                                             f"the {cam.width}×{cam.height} image")
+            origin, direction = dp.ray(cam, float(u), float(v))
+        else:
+            centre = np.asarray(find_object(self.scene, req.object).position, dtype=float)
+            origin = self._fresh_image(reference).camera.pose_matrix()[:3, 3]
+            direction = (centre - origin) / np.linalg.norm(centre - origin)
+        depth = self.params["disparity_initial_depth_m"]
+        if self.fixation is not None and float((self.fixation - origin) @ direction) > 0.05:
+            depth = float((self.fixation - origin) @ direction)
+        self._vergence = _Vergence(req, origin, direction, reference, depth)
+        self._send_step()
+
+    def _fresh_image(self, camera: str) -> m.Image:
+        image = self.images.get(camera)
+        if image is None:
+            raise TargetError("invalid", f"no image from camera {camera!r} yet")
+        age = self.now() - image.header.stamp
+        if age > self.params["depth_max_age_s"]:
+            raise TargetError("invalid", f"the image of camera {camera!r} is {age:.2f} s old "
+                                         f"(limit {self.params['depth_max_age_s']:g} s)")
+        return image
+
+    def _send_step(self) -> None:
+        v = self._vergence
+        v.sent_at, v.settled_at = self.now(), None
+        self.publish(topics.GAZE_TARGET, m.GazeTarget(
+            point=[float(x) for x in v.point], request=v.request, request_id=0,
+            source="disparity_step"))
+
+    def vergence_step(self) -> None:
+        """Measure the disparity in the latest eye pair and correct or finish the vergence."""
+        v = self._vergence
+        other = "left" if v.reference == "right" else "right"
+        ref, oth = self.images[v.reference], self.images[other]
+        v.steps += 1
+        try:
+            step = dp.refine_depth((v.origin, v.direction), ref.image, ref.camera, oth.image,
+                                   oth.camera, self.params["disparity_tolerance_px"])
+        except dp.DisparityError as exc:
+            self._fail("no_surface", f"disparity vergence, step {v.steps}: {exc}")
+            return
+        v.depth = step.depth
+        d = step.disparity
+        self.log.debug("request %d: step %d: disparity %.2f px (level %d), depth %.4f m",
+                       v.request.request_id, v.steps, d.pixels, d.level, v.depth)
+        if step.converged:
+            self._vergence = None
+            self.log.info("request %d: disparity zero after %d steps; depth %.4f m",
+                          v.request.request_id, v.steps, v.depth)
+            self._send_target(v.request, step.point, "disparity")
+        elif v.steps >= self.params["disparity_max_steps"]:
+            self._fail("invalid", f"disparity vergence: disparity still {d.pixels:.2f} px "
+                                  f"(level {d.level}) after {v.steps} steps")
+        else:
+            self._send_step()
+
+    def check_vergence_timeout(self) -> None:
+        v = self._vergence
+        timeout = self.params["disparity_step_timeout_s"]
+        if v is not None and v.settled_at is None and self.now() - v.sent_at > timeout:
+            self._fail("invalid", f"disparity vergence, step {v.steps + 1}: control did not "
+                                  f"fixate {_fmt(v.point)} within {timeout:g} s")
+
+    def _fail(self, phase: str, reason: str) -> None:
+        req = self._vergence.request
+        self._vergence = None
+        self._answer_failure(req, phase, reason)
+
+    # --- outputs ---------------------------------------------------------------------------
+
+    def _send_target(self, req: m.AttentionRequest, point: np.ndarray, source: str) -> None:
+        self.publish(topics.GAZE_TARGET, m.GazeTarget(
+            point=[float(x) for x in point], request=req, request_id=req.request_id,
+            source=source))
+
+    def _answer_failure(self, req: m.AttentionRequest, phase: str, reason: str) -> None:
+        self.log.warning("request %d (%s): %s: %s", req.request_id, req.kind, phase, reason)
+        self.publish(topics.GAZE_STATE, m.GazeState(phase=phase, request_id=req.request_id,
+                                                    reason=reason))
+
+    def publish_features(self) -> None:
+        """Fovea and features of the latest eye pair (once per pair)."""
+        left, right = self.images.get("left"), self.images.get("right")
+        if left is None or right is None:
+            return
+        pair = (left.header.seq, right.header.seq)
+        if pair == self._published_pair:
+            return
+        self._published_pair = pair
+        fovea = binocular_fovea(left.image, right.image)
+        header = m.Header(stamp=min(left.header.stamp, right.header.stamp))
+        centre = {e: [float(img.camera.width // 2), float(img.camera.height // 2)]
+                  for e, img in (("left", left), ("right", right))}
+        self.publish(topics.FOVEA, m.Fovea(header=header, images=fovea, center=centre))
+        self.publish(topics.FEATURES, m.Features(header=m.Header(stamp=header.stamp),
+                                                 vector=feature_vector(fovea),
+                                                 layout=list(LAYOUT)))
+
+    def _pair_since(self, stamp: float) -> bool:
+        return all(e in self.images and self.images[e].header.stamp >= stamp for e in EYES)
+
+
+def _fmt(point: np.ndarray) -> str:
+    return "[" + ", ".join(f"{x:.3f}" for x in point) + "] m"
