@@ -19,6 +19,7 @@ import math
 import time
 import types
 import typing
+from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar, Union, get_args, get_origin
 
 import numpy as np
@@ -71,19 +72,18 @@ def array_field(dtype: str | None, ndim: int | None = None, shape: str = "", **k
 class Struct:
     """A dataclass nested inside a message (no header of its own)."""
 
-    def to_fields(self) -> dict[str, Any]:
-        return {f.name: _to_wire(getattr(self, f.name)) for f in dataclasses.fields(self)}
-
     @classmethod
-    def from_fields(cls, data: Any, *, topic: str = "", path: str = "") -> Struct:
-        return _build(cls, data, topic=topic, path=path)
+    def from_fields(cls, data: Any, *, topic: str = "", path: str = "",
+                    ctx: DecodeContext | None = None) -> Struct:
+        """Build from plain data, checking every field (raises :class:`FieldTypeError`)."""
+        return _build(cls, data, ctx or DecodeContext(topic), path)
 
     def validate(self, topic: str = "") -> None:
         """Check every field against its annotation (raises :class:`FieldTypeError`)."""
-        hints = _hints(type(self))
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+        ctx = DecodeContext(topic)
+        for f in plan(type(self)):
             value = getattr(self, f.name)
-            _check(hints[f.name], value, f.metadata.get("array"), topic=topic, path=f.name)
+            f.check(value, ctx, f.name)
             if isinstance(value, Struct):
                 value.validate(topic)
 
@@ -145,46 +145,81 @@ def message_types() -> dict[str, type[Message]]:
     return dict(_REGISTRY)
 
 
-def _to_wire(value: Any) -> Any:
-    if isinstance(value, Struct):
-        return value.to_fields()
-    if isinstance(value, list | tuple):
-        return [_to_wire(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _to_wire(v) for k, v in value.items()}
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
+Checker = Callable[[Any, "DecodeContext", str], Any]
+"""Checks (and normalises) one value; ``path`` names it in errors."""
 
 
-_HINTS: dict[type, dict[str, Any]] = {}
+@dataclasses.dataclass
+class DecodeContext:
+    """Where a value comes from: the topic (for errors) and, when decoding, a resolver that
+    turns an array reference of the wire format into the array."""
+
+    topic: str = ""
+    resolve_array: Callable[[dict, str], np.ndarray] | None = None
 
 
-def _hints(cls: type) -> dict[str, Any]:
-    if cls not in _HINTS:
-        _HINTS[cls] = typing.get_type_hints(cls)
-    return _HINTS[cls]
+@dataclasses.dataclass(frozen=True)
+class _FieldPlan:
+    name: str
+    check: Checker
+    required: bool
+    kind: str  # how to pack it: "plain", "array", "struct" or "deep"
 
 
-def _build(cls: type, data: Any, *, topic: str, path: str) -> Any:
+_PLANS: dict[type, tuple[_FieldPlan, ...]] = {}
+
+
+def plan(cls: type) -> tuple[_FieldPlan, ...]:
+    """The compiled checkers of a Struct class's fields (built once per class)."""
+    cached = _PLANS.get(cls)
+    if cached is None:
+        hints = typing.get_type_hints(cls)
+        cached = tuple(
+            _FieldPlan(f.name, _compile(hints[f.name], f.metadata.get("array")),
+                       f.default is dataclasses.MISSING
+                       and f.default_factory is dataclasses.MISSING,
+                       _pack_kind(hints[f.name]))
+            for f in dataclasses.fields(cls))
+        _PLANS[cls] = cached
+    return cached
+
+
+def _pack_kind(hint: Any) -> str:
+    inner = _optional_inner(hint)
+    if inner is np.ndarray:
+        return "array"
+    if isinstance(inner, type) and issubclass(inner, Struct):
+        return "struct"
+    args = get_args(inner)
+    if any(a is np.ndarray or (isinstance(a, type) and issubclass(a, Struct)) for a in args):
+        return "deep"
+    return "plain"
+
+
+def _optional_inner(hint: Any) -> Any:
+    if get_origin(hint) in (Union, types.UnionType):
+        inner = [a for a in get_args(hint) if a is not type(None)]
+        if len(inner) != 1:
+            raise TypeError(f"unsupported union {hint}")
+        return inner[0]
+    return hint
+
+
+def _build(cls: type, data: Any, ctx: DecodeContext, path: str) -> Any:
     if not isinstance(data, dict):
         raise FieldTypeError(f"expected a mapping for {cls.__name__}, got {type(data).__name__}",
-                             topic=topic, field=path or cls.__name__)
-    hints = _hints(cls)
-    known = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = set(data) - set(known)
-    if unknown:
-        name = sorted(unknown)[0]
-        raise FieldTypeError(f"unknown field in {cls.__name__}", topic=topic, field=_join(path, name))
+                             topic=ctx.topic, field=path or cls.__name__)
+    fields = plan(cls)
     kwargs = {}
-    for name, f in known.items():
-        fpath = _join(path, name)
-        if name not in data:
-            if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING:
-                continue
-            raise FieldTypeError("missing field", topic=topic, field=fpath)
-        spec = f.metadata.get("array")
-        kwargs[name] = _check(hints[name], data[name], spec, topic=topic, path=fpath)
+    for f in fields:
+        if f.name in data:
+            kwargs[f.name] = f.check(data[f.name], ctx, _join(path, f.name))
+        elif f.required:
+            raise FieldTypeError("missing field", topic=ctx.topic, field=_join(path, f.name))
+    if len(kwargs) != len(data):
+        name = sorted(set(data) - {f.name for f in fields})[0]
+        raise FieldTypeError(f"unknown field in {cls.__name__}", topic=ctx.topic,
+                             field=_join(path, str(name)))
     return cls(**kwargs)
 
 
@@ -194,68 +229,78 @@ def _join(path: str, name: str | int) -> str:
     return f"{path}.{name}" if path else name
 
 
-def _check(hint: Any, value: Any, spec: ArraySpec | None, *, topic: str, path: str) -> Any:
+def _compile(hint: Any, spec: ArraySpec | None = None) -> Checker:
     origin = get_origin(hint)
     if origin in (Union, types.UnionType):
-        args = get_args(hint)
-        if value is None and type(None) in args:
-            return None
-        inner = [a for a in args if a is not type(None)]
-        if len(inner) != 1:
-            raise TypeError(f"unsupported union {hint} at {path}")
-        return _check(inner[0], value, spec, topic=topic, path=path)
+        inner = _compile(_optional_inner(hint), spec)
+        return lambda v, ctx, path: None if v is None else inner(v, ctx, path)
     if hint is np.ndarray:
-        return _check_array(value, spec, topic=topic, path=path)
+        return _array_checker(spec)
     if origin is list:
-        (item,) = get_args(hint)
-        if not isinstance(value, list | tuple):
-            raise _wrong("a list", value, topic, path)
-        return [_check(item, v, None, topic=topic, path=_join(path, i)) for i, v in enumerate(value)]
+        item = _compile(get_args(hint)[0])
+
+        def check_list(v: Any, ctx: DecodeContext, path: str) -> list:
+            if not isinstance(v, list | tuple):
+                raise _wrong("a list", v, ctx.topic, path)
+            return [item(x, ctx, f"{path}[{i}]") for i, x in enumerate(v)]
+        return check_list
     if origin is dict:
-        _, item = get_args(hint)
-        if not isinstance(value, dict):
-            raise _wrong("a mapping", value, topic, path)
-        out = {}
-        for k, v in value.items():
-            if not isinstance(k, str):
-                raise _wrong("string keys", k, topic, path)
-            out[k] = _check(item, v, None, topic=topic, path=_join(path, k))
-        return out
+        item = _compile(get_args(hint)[1])
+
+        def check_dict(v: Any, ctx: DecodeContext, path: str) -> dict:
+            if not isinstance(v, dict):
+                raise _wrong("a mapping", v, ctx.topic, path)
+            if not all(isinstance(k, str) for k in v):
+                raise _wrong("string keys", next(k for k in v if not isinstance(k, str)),
+                             ctx.topic, path)
+            return {k: item(x, ctx, f"{path}.{k}") for k, x in v.items()}
+        return check_dict
     if isinstance(hint, type) and issubclass(hint, Struct):
-        if isinstance(value, hint):
-            return value
-        return _build(hint, value, topic=topic, path=path)
+        def check_struct(v: Any, ctx: DecodeContext, path: str) -> Any:
+            return v if isinstance(v, hint) else _build(hint, v, ctx, path)
+        return check_struct
+    if hint in _SCALARS:
+        return _SCALARS[hint]
     if hint is Any:
-        return value
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise _wrong("a bool", value, topic, path)
-        return value
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int | np.integer):
-            raise _wrong("an int", value, topic, path)
-        return int(value)
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-            raise _wrong("a number", value, topic, path)
-        return float(value)
-    if hint is str:
-        if not isinstance(value, str):
-            raise _wrong("a string", value, topic, path)
-        return value
-    raise TypeError(f"unsupported field annotation {hint!r} at {path}")
+        return lambda v, ctx, path: v
+    raise TypeError(f"unsupported field annotation {hint!r}")
 
 
-def _check_array(value: Any, spec: ArraySpec | None, *, topic: str, path: str) -> np.ndarray:
-    if not isinstance(value, np.ndarray):
-        raise _wrong("a numpy array", value, topic, path)
-    if spec is not None:
-        if spec.dtype is not None and value.dtype != np.dtype(spec.dtype):
-            raise FieldTypeError(f"expected dtype {spec.dtype}, got {value.dtype}", topic=topic, field=path)
-        if spec.ndim is not None and value.ndim != spec.ndim:
-            raise FieldTypeError(f"expected {spec.ndim} dimensions ({spec.shape_hint}), got shape "
-                                 f"{value.shape}", topic=topic, field=path)
-    return value
+def _scalar(name: str, accept: tuple[type, ...], convert: Callable[[Any], Any]) -> Checker:
+    def check(v: Any, ctx: DecodeContext, path: str) -> Any:
+        if type(v) in accept:
+            return v
+        if isinstance(v, bool) or not isinstance(v, accept):
+            raise _wrong(name, v, ctx.topic, path)
+        return convert(v)
+    return check
+
+
+_SCALARS: dict[Any, Checker] = {
+    bool: _scalar("a bool", (bool, np.bool_), bool),
+    int: _scalar("an int", (int, np.integer), int),
+    float: _scalar("a number", (float, int, np.integer, np.floating), float),
+    str: _scalar("a string", (str,), str),
+}
+
+
+def _array_checker(spec: ArraySpec | None) -> Checker:
+    dtype = np.dtype(spec.dtype) if spec is not None and spec.dtype is not None else None
+    ndim = spec.ndim if spec is not None else None
+
+    def check_array(v: Any, ctx: DecodeContext, path: str) -> np.ndarray:
+        if isinstance(v, dict) and ctx.resolve_array is not None:
+            v = ctx.resolve_array(v, path)
+        if not isinstance(v, np.ndarray):
+            raise _wrong("a numpy array", v, ctx.topic, path)
+        if dtype is not None and v.dtype != dtype:
+            raise FieldTypeError(f"expected dtype {dtype}, got {v.dtype}", topic=ctx.topic,
+                                 field=path)
+        if ndim is not None and v.ndim != ndim:
+            raise FieldTypeError(f"expected {ndim} dimensions ({spec.shape_hint}), got shape "
+                                 f"{v.shape}", topic=ctx.topic, field=path)
+        return v
+    return check_array
 
 
 def _wrong(expected: str, value: Any, topic: str, path: str) -> FieldTypeError:

@@ -18,18 +18,22 @@ field's type, each array's byte length against dtype × shape. Each failure rais
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import msgpack
 import numpy as np
 
 from .base import (
+    DecodeContext,
     FieldTypeError,
     Message,
     MessageError,
     SchemaVersionError,
+    Struct,
     TruncatedMessageError,
     message_type,
+    plan,
 )
 
 _ND = "__ndarray__"
@@ -48,22 +52,49 @@ def topic_of(frame: bytes) -> str:
 def encode(topic: str, msg: Message) -> list[Any]:
     """Frames for ``msg`` on ``topic``; array frames are the arrays' own buffers (no copy)."""
     arrays: list[np.ndarray] = []
-
-    def pack(value: Any) -> Any:
-        if isinstance(value, np.ndarray):
-            arr = np.ascontiguousarray(value)
-            arrays.append(arr)
-            return {_ND: len(arrays) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape)}
-        if isinstance(value, dict):
-            return {k: pack(v) for k, v in value.items()}
-        if isinstance(value, list | tuple):
-            return [pack(v) for v in value]
-        if isinstance(value, np.generic):
-            return value.item()
-        return value
-
-    body = msgpack.packb({"type": msg.SCHEMA, "fields": pack(msg.to_fields())}, use_bin_type=True)
+    body = msgpack.packb({"type": msg.SCHEMA, "fields": _pack_struct(msg, arrays)},
+                         use_bin_type=True, default=_pack_default)
     return [topic_frame(topic), body, *arrays]
+
+
+def _pack_struct(obj: Struct, arrays: list[np.ndarray]) -> dict[str, Any]:
+    out = {}
+    for f in plan(type(obj)):
+        value = getattr(obj, f.name)
+        if value is None or f.kind == "plain":
+            out[f.name] = value
+        elif f.kind == "array":
+            out[f.name] = _array_ref(value, arrays)
+        elif f.kind == "struct":
+            out[f.name] = _pack_struct(value, arrays)
+        else:
+            out[f.name] = _pack_deep(value, arrays)
+    return out
+
+
+def _pack_deep(value: Any, arrays: list[np.ndarray]) -> Any:
+    if isinstance(value, np.ndarray):
+        return _array_ref(value, arrays)
+    if isinstance(value, Struct):
+        return _pack_struct(value, arrays)
+    if isinstance(value, dict):
+        return {k: _pack_deep(v, arrays) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_pack_deep(v, arrays) for v in value]
+    return value
+
+
+def _array_ref(value: np.ndarray, arrays: list[np.ndarray]) -> dict[str, Any]:
+    arr = np.ascontiguousarray(value)
+    arrays.append(arr)
+    return {_ND: len(arrays) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape)}
+
+
+def _pack_default(value: Any) -> Any:
+    """numpy scalars inside plain fields (e.g. a list of np.float64) pack as Python numbers."""
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot send a {type(value).__name__} in a message field")
 
 
 def decode(frames: list[Any], expected: type[Message] | None = None) -> tuple[str, Message]:
@@ -95,21 +126,11 @@ def decode(frames: list[Any], expected: type[Message] | None = None) -> tuple[st
                                  f"version {cls.VERSION}", topic=topic, field="header.version")
     payloads = frames[2:]
     used: set[int] = set()
-
-    def unpack(value: Any, path: str) -> Any:
-        if isinstance(value, dict):
-            if _ND in value:
-                return _array(value, payloads, used, topic, path)
-            return {k: unpack(v, f"{path}.{k}" if path else k) for k, v in value.items()}
-        if isinstance(value, list):
-            return [unpack(v, f"{path}[{i}]") for i, v in enumerate(value)]
-        return value
-
-    unpacked = unpack(fields, "")
+    ctx = DecodeContext(topic, lambda ref, path: _array(ref, payloads, used, topic, path))
+    msg = cls.from_fields(fields, ctx=ctx)
     if len(used) != len(payloads):
         raise TruncatedMessageError(f"{len(payloads) - len(used)} array frame(s) not referenced",
                                     topic=topic)
-    msg = cls.from_fields(unpacked, topic=topic)
     return topic, msg  # type: ignore[return-value]
 
 
@@ -136,7 +157,7 @@ def _array(ref: dict, payloads: list[Any], used: set[int], topic: str, path: str
             isinstance(n, int) and n >= 0 for n in shape):
         raise FieldTypeError(f"bad array dtype/shape {dtype} {shape}", topic=topic, field=path)
     buf = _buf(payloads[index])
-    expected = dt.itemsize * int(np.prod(shape, dtype=np.int64))
+    expected = dt.itemsize * math.prod(shape)
     if buf.nbytes != expected:
         raise TruncatedMessageError(f"array frame holds {buf.nbytes} bytes, {dtype}×{shape} needs "
                                     f"{expected}", topic=topic, field=path)

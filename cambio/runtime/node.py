@@ -109,6 +109,7 @@ class Node:
         self._timers: list[_Timer] = []
         self._shutdown_hooks: list[Callable[[], None]] = []
         self._stop = False
+        self._has_pending = False
         self._started = False
         self._closed = False
         self._callback_errors: dict[str, float] = {}
@@ -252,7 +253,7 @@ class Node:
         now = time.monotonic()
         if self._timers:
             timeout_s = min(timeout_s, max(0.0, min(t.due for t in self._timers) - now))
-        if any(s.pending for subs in self._subs.values() for s in subs):
+        if self._has_pending:
             timeout_s = 0.0
         ready = dict(self._poller.poll(int(timeout_s * 1000)))
         if self._events in ready:
@@ -318,6 +319,7 @@ class Node:
                 sub.pending.append(frames)
 
     def _dispatch(self) -> None:
+        self._has_pending = False
         for subs in list(self._subs.values()):
             for sub in subs:
                 for _ in range(min(len(sub.pending), MAX_DISPATCH_PER_PASS)):
@@ -329,6 +331,7 @@ class Node:
                         continue
                     sub.stats.delivered += 1
                     self._call(sub.callback, msg)
+                self._has_pending = self._has_pending or bool(sub.pending)
 
     def _count_malformed(self, sub: Subscription, exc: MessageError) -> None:
         stats = sub.stats
