@@ -1,0 +1,124 @@
+"""The introspection verbs (`cambio node/topic/param`) against a live demo graph."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from collections.abc import Iterator
+
+import pytest
+
+from cambio.cli.main import build_parser
+from cambio.runtime import GraphClient
+from tests.support.graph import LaunchedGraph, graph_env, launched
+
+
+@pytest.fixture(scope="module")
+def demo() -> Iterator[LaunchedGraph]:
+    with launched("demo", {"rate_hz": 20}) as graph:
+        graph.wait_for_nodes({"counter", "camera", "listener"})
+        yield graph
+
+
+def cambio(graph: LaunchedGraph, *args: str, timeout: float = 30) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "cambio.cli.main", *args],
+                          env=graph_env(graph.master), capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_node_list_names_every_node_with_type_and_pid(demo: LaunchedGraph) -> None:
+    out = cambio(demo, "node", "list")
+    assert out.returncode == 0, out.stderr
+    for name, node_type in (("counter", "demo_counter"), ("camera", "demo_array"),
+                            ("listener", "demo_listener")):
+        assert re.search(rf"^{name}  type={node_type}  pid=\d+$", out.stdout, re.MULTILINE)
+    assert "_client" not in out.stdout
+
+
+def test_topic_list_shows_types_publishers_and_subscribers(demo: LaunchedGraph) -> None:
+    out = cambio(demo, "topic", "list")
+    assert out.returncode == 0, out.stderr
+    assert ("/demo/count  [cambio/Count]  publishers: counter  subscribers: listener"
+            in out.stdout)
+    assert "/demo/array  [cambio/Array]  publishers: camera" in out.stdout
+
+
+def test_topic_echo_prints_fields_and_summarises_arrays(demo: LaunchedGraph) -> None:
+    out = cambio(demo, "topic", "echo", "/demo/array", "-n", "1")
+    assert out.returncode == 0, out.stderr
+    assert re.search(r"data: <array shape=\[256, 256, 3\] dtype=uint8 min=0 max=255>", out.stdout)
+    counts = cambio(demo, "topic", "echo", "/demo/count", "-n", "2")
+    values = [int(v) for v in re.findall(r"^value: (\d+)$", counts.stdout, re.MULTILINE)]
+    assert len(values) == 2 and values[1] == values[0] + 1
+    assert "text: tick" in counts.stdout
+
+
+def test_topic_hz_measures_the_configured_rate(demo: LaunchedGraph) -> None:
+    out = cambio(demo, "topic", "hz", "/demo/count", "--duration", "3")
+    assert out.returncode == 0, out.stderr
+    rates = [float(r) for r in re.findall(r"average rate: ([\d.]+) Hz", out.stdout)]
+    assert rates and 15.0 < rates[-1] < 25.0  # the talker runs at 20 Hz
+
+
+def test_topic_pub_reaches_a_subscriber(demo: LaunchedGraph) -> None:
+    out = cambio(demo, "topic", "pub", "/demo/say", "{value: 7, text: over the wire}")
+    assert out.returncode == 0, out.stderr
+    with GraphClient(master=demo.master) as c:
+        heard = c.wait_for("/demo/heard", lambda m: m.text.startswith("over the wire|"),
+                           timeout=10)
+    assert heard.value > 0
+    demo.wait_for_output(r"\[listener\].*told 'over the wire' \(7\)")
+
+
+def test_topic_pub_rejects_bad_fields_with_the_field_name(demo: LaunchedGraph) -> None:
+    out = cambio(demo, "topic", "pub", "/demo/say", "{value: seven}")
+    assert out.returncode == 1
+    assert "field 'value'" in out.stderr and "expected an int" in out.stderr
+    unknown = cambio(demo, "topic", "pub", "/nobody/listens", "{value: 1}")
+    assert unknown.returncode == 1 and "give --type" in unknown.stderr
+
+
+def test_param_get_set_round_trip_changes_the_running_node(demo: LaunchedGraph) -> None:
+    assert cambio(demo, "param", "get", "counter", "text").stdout.strip() == "tick"
+    out = cambio(demo, "param", "set", "counter", "text", "changed")
+    assert out.returncode == 0 and out.stdout.strip() == "changed"
+    echo = cambio(demo, "topic", "echo", "/demo/count", "-n", "3")
+    assert "text: changed" in echo.stdout
+    listing = cambio(demo, "param", "list", "counter")
+    assert "rate_hz:" in listing.stdout and "value: 20.0" in listing.stdout
+
+
+def test_param_errors_are_one_clear_line(demo: LaunchedGraph) -> None:
+    bad = cambio(demo, "param", "set", "counter", "rate_hz", "fast")
+    assert bad.returncode == 1 and "parameter 'rate_hz': expected a number" in bad.stderr
+    missing = cambio(demo, "param", "get", "counter", "speed")
+    assert missing.returncode == 1 and "has no parameter 'speed'" in missing.stderr
+    nobody = cambio(demo, "param", "get", "ghost", "x")
+    assert nobody.returncode == 1 and "no node 'ghost'" in nobody.stderr
+
+
+def test_node_info_reports_subscription_counters(demo: LaunchedGraph) -> None:
+    out = cambio(demo, "node", "info", "listener")
+    assert out.returncode == 0, out.stderr
+    assert "/demo/count:" in out.stdout and "malformed: 0" in out.stdout
+
+
+def test_every_verb_has_help() -> None:
+    parser = build_parser()
+    verbs = parser._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    assert {"launch", "run", "node", "topic", "param", "master"} <= set(verbs)
+    for path in (["launch"], ["run"], ["node", "list"], ["topic", "echo"], ["topic", "hz"],
+                 ["topic", "pub"], ["topic", "list"], ["param", "get"], ["param", "set"]):
+        out = subprocess.run([sys.executable, "-m", "cambio.cli.main", *path, "--help"],
+                             capture_output=True, text=True, timeout=30)
+        assert out.returncode == 0 and "usage: cambio" in out.stdout, path
+
+
+def test_verbs_without_a_graph_fail_clearly(tmp_path) -> None:
+    from tests.support.graph import free_tcp_endpoint
+
+    env = {**graph_env(free_tcp_endpoint()), "CAMBIO_MASTER_TIMEOUT": "1"}
+    out = subprocess.run([sys.executable, "-m", "cambio.cli.main", "node", "list"], env=env,
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 1 and "no graph registry answers" in out.stderr
