@@ -22,7 +22,9 @@ COMMANDS = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cambio", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="cambio", description="Binocular gaze control: launch, inspect and drive a cambio "
+        "node graph.")
     sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
     for name in COMMANDS:
         try:
