@@ -16,6 +16,9 @@ Publishes:
 - ``/env/scene`` (Scene) on start and at ``scene_rate_hz``: the objects (sizes in metres:
   sphere [radius], box [x, y, z], cylinder [radius, height], plane [x, y]) and the avatars
   (shape ``avatar``, position = the point between its eyes).
+
+Parameters take effect on ``cambio param set`` (``scene`` and ``head`` reload the scene),
+except the rates, which are read at start.
 """
 
 from __future__ import annotations
@@ -103,7 +106,6 @@ class EnvironmentNode(Node):
             return
         self._dirty = True
         self._last_eyes = 0.0
-        self._last_overview = 0.0
         self._warned: set[str] = set()
         for cam in topics.CAMERAS:
             self.advertise(topics.image_topic(cam), m.Image)
@@ -112,7 +114,10 @@ class EnvironmentNode(Node):
         self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
         self._avatar_subs: set[str] = set()
         self._subscribe_avatars()
-        self.timer(self.params["max_rate_hz"], self.tick)
+        self.timer(self.params["rate_hz"], self._periodic)
+        self.timer(self.params["max_rate_hz"], self._catch_up)
+        if self.params["overview_rate_hz"] > 0:
+            self.timer(self.params["overview_rate_hz"], self.render_overview)
         self.timer(self.params["scene_rate_hz"], self.publish_scene)
         self.publish_scene()
 
@@ -156,20 +161,23 @@ class EnvironmentNode(Node):
         self.renderer.set_joints(known, avatar)
         if current != before:
             self._dirty = True
-            if time.monotonic() - self._last_eyes >= 1.0 / self.params["max_rate_hz"]:
+            if time.monotonic() - self._last_eyes >= 0.9 / self.params["max_rate_hz"]:
                 self.render_eyes()
 
     # --- outputs ---------------------------------------------------------------------------
 
-    def tick(self) -> None:
-        now = time.monotonic()
-        if self._dirty or now - self._last_eyes >= 1.0 / self.params["rate_hz"]:
+    def _periodic(self) -> None:
+        # skip when a joint-state change rendered less than half a period ago
+        if time.monotonic() - self._last_eyes >= 0.5 / self.params["rate_hz"]:
             self.render_eyes()
-        rate = self.params["overview_rate_hz"]
-        if rate > 0 and now - self._last_overview >= 1.0 / rate:
-            self._last_overview = now
-            if self._wanted("overview"):
-                self._publish("overview", self._overview, show_self=True)
+
+    def _catch_up(self) -> None:
+        if self._dirty:
+            self.render_eyes()
+
+    def render_overview(self) -> None:
+        if self._wanted("overview"):
+            self._publish("overview", self._overview, show_self=True)
 
     def render_eyes(self) -> None:
         """Render and publish both eye cameras at the current joint positions."""
