@@ -64,8 +64,8 @@ def test_a_killed_node_is_respawned_after_its_delay(tmp_path: Path) -> None:
         graph.wait_for_output(r"^\[launch\] started counter", count=2, timeout=10)
         respawned_after = time.monotonic() - killed_at
         second = graph.pids()["counter"][1]
-        assert second != first and alive(second) and not alive(first)
-        assert 0.5 <= respawned_after < 4.0, respawned_after
+        assert second != first and alive(second) and not alive(first), graph.output()
+        assert 0.5 <= respawned_after < 4.0, (respawned_after, graph.output())
         with GraphClient(master=graph.master) as client:  # the new process is a working node
             client.wait_for("/demo/count", timeout=10)
     assert "respawning counter in 0.5 s (retry 1/2)" in graph.output()
