@@ -11,6 +11,7 @@ along each camera's optical axis, ``inf`` on background, as in :class:`cambio.me
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -47,21 +48,26 @@ class TexturedSphere:
         axes = rng.normal(size=(len(self.frequencies), 3))
         axes /= np.linalg.norm(axes, axis=1, keepdims=True)
         phases = rng.uniform(0.0, 2.0 * np.pi, len(self.frequencies))
-        waves = np.sin((points @ axes.T) * np.asarray(self.frequencies) + phases)
-        return 0.5 + 0.4 * waves.mean(axis=-1)
+        phase = (points @ axes.T) * np.asarray(self.frequencies) + phases
+        return 0.5 + 0.4 * np.sin(phase.astype(np.float32)).mean(axis=-1)
 
 
 def pixel_rays(camera: CameraInfo, samples: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(origin, (H·n)×(W·n)×3 unit world directions, optical z of each unit direction) of an
     n×n grid of rays inside every pixel (n = ``samples``; n = 1: the pixel centres)."""
-    n = samples
-    v, u = (np.mgrid[0 : camera.height * n, 0 : camera.width * n].astype(float) + 0.5) / n
-    optical = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy,
-                        np.ones_like(u)], axis=-1)
-    norm = np.linalg.norm(optical, axis=-1)
+    optical, z = _optical_rays(camera.width, camera.height, camera.fx, camera.fy, camera.cx,
+                               camera.cy, samples)
     pose = camera.pose_matrix()
-    dirs = (optical / norm[..., None]) @ pose[:3, :3].T
-    return pose[:3, 3], dirs, 1.0 / norm
+    return pose[:3, 3], optical @ pose[:3, :3].T, z
+
+
+@functools.lru_cache(maxsize=8)
+def _optical_rays(width: int, height: int, fx: float, fy: float, cx: float, cy: float,
+                  n: int) -> tuple[np.ndarray, np.ndarray]:
+    v, u = (np.mgrid[0 : height * n, 0 : width * n].astype(float) + 0.5) / n
+    optical = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], axis=-1)
+    norm = np.linalg.norm(optical, axis=-1)
+    return optical / norm[..., None], 1.0 / norm
 
 
 def render(camera: CameraInfo, spheres: Sequence[TexturedSphere],
@@ -84,9 +90,8 @@ def _shade(camera: CameraInfo, spheres: Sequence[TexturedSphere], n: int) -> np.
     for sphere in spheres:
         hit = sphere.intersect(origin, dirs)
         nearer = hit < t
-        t = np.where(nearer, hit, t)
-        points = origin + dirs * np.where(np.isfinite(hit), hit, 0.0)[..., None]
-        grey = np.where(nearer, sphere.texture(points), grey)
+        t[nearer] = hit[nearer]
+        grey[nearer] = sphere.texture(origin + dirs[nearer] * hit[nearer][:, None])
     grey = grey.reshape(camera.height, n, camera.width, n).mean(axis=(1, 3))
     return np.repeat(np.round(grey * 255.0).astype(np.uint8)[..., None], 3, axis=-1)
 
