@@ -1,0 +1,24 @@
+# The environment node alone: the scene rendered from the agent's eyes and an overview camera.
+#   cambio launch environment scene:=my_scene.yaml
+# Then: cambio topic hz /env/left/image, or cambio snapshot for still pictures.
+arguments:
+  - {name: scene, default: "", description: "scene file ('' = the default scene)"}
+  - {name: head, default: "", description: "head description file ('' = the default head)"}
+  - {name: rate_hz, default: 30.0, description: "eye-camera render rate (Hz)"}
+  - {name: width, default: 256, description: "eye image width (pixels)"}
+  - {name: height, default: 256, description: "eye image height (pixels)"}
+  - {name: fov_deg, default: 60.0, description: "eye cameras' horizontal field of view (deg)"}
+  - {name: overview_rate_hz, default: 10.0, description: "overview render rate (Hz); 0 = off"}
+
+nodes:
+  - name: environment
+    type: environment
+    required: true
+    parameters:
+      scene: $(arg scene)
+      head: $(arg head)
+      rate_hz: $(arg rate_hz)
+      width: $(arg width)
+      height: $(arg height)
+      fov_deg: $(arg fov_deg)
+      overview_rate_hz: $(arg overview_rate_hz)

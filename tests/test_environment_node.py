@@ -1,0 +1,101 @@
+"""The environment node in a launched graph (real processes): it publishes images, depth and the
+scene; its eye cameras follow /head/joint_states; another avatar's eyes follow its own topic."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from cambio import messages as m
+from cambio.camera import project
+from cambio.kinematics import JOINT_NAMES, HeadDescription, eye_poses, optical_pose
+from cambio.messages import topics
+from cambio.render import parse_scene
+from cambio.render.renderer import EYE_RADIUS
+from cambio.runtime import GraphClient
+from tests.support.graph import launched
+
+LAUNCH = Path(__file__).resolve().parents[1] / "launch" / "environment.yaml"
+BOB = {"name": "bob", "position": [0.88, 0.0325, 0.0], "orientation_deg": [0, 0, 180]}
+SCENE = {"objects": [{"name": "ball", "shape": "sphere", "radius": 0.05,
+                      "position": [1.5, -0.3, 0.1], "color": [1, 0, 0]}],
+         "avatars": [BOB]}
+
+
+def _joints(**angles: float) -> m.JointState:
+    return m.JointState(name=list(JOINT_NAMES), position=[angles.get(n, 0.0) for n in JOINT_NAMES],
+                        velocity=[0.0] * 5)
+
+
+def _pose_is(msg: m.Image, pose: np.ndarray) -> bool:
+    return np.allclose(msg.camera.pose_matrix(), pose, atol=1e-9)
+
+
+def _pupil_centroids(rgb: np.ndarray, split_u: float) -> np.ndarray:
+    v, u = np.nonzero(rgb.max(axis=-1) < 12)
+    sides = [u + 0.5 >= split_u, u + 0.5 < split_u]  # bob's left eye is on our right
+    return np.array([[u[s].mean() + 0.5, v[s].mean() + 0.5] for s in sides])
+
+
+def test_environment_node_renders_what_the_joint_states_say(tmp_path: Path) -> None:
+    scene_file = tmp_path / "scene.yaml"
+    scene_file.write_text(yaml.safe_dump(SCENE))
+    head = HeadDescription()
+    bob = parse_scene(SCENE).avatar("bob")
+    args = {"scene": scene_file, "fov_deg": 20, "rate_hz": 0.5, "overview_rate_hz": 2}
+    with launched(LAUNCH, args) as graph, GraphClient(master=graph.master) as c:
+        try:
+            _check_graph(c, head, bob)
+        except (TimeoutError, AssertionError) as exc:
+            raise AssertionError(f"{exc}\n--- graph output ---\n{graph.output()}") from exc
+
+
+def _check_graph(c: GraphClient, head: HeadDescription, bob) -> None:
+    scene = c.wait_for(topics.SCENE, timeout=20)
+    assert {(o.name, o.shape) for o in scene.objects} == {("ball", "sphere"), ("bob", "avatar")}
+    assert c.wait_for(topics.depth_topic("overview"), timeout=10).depth.dtype == np.float32
+
+    # at zero joints the left camera sits on the left eye, looking along +x
+    still = optical_pose(eye_poses(head, np.zeros(5))["left"])
+    first = c.wait_for(topics.image_topic("left"), lambda x: _pose_is(x, still), timeout=10)
+    assert first.image.shape == (256, 256, 3) and first.camera.cx == 128.0
+    depth = c.wait_for(topics.depth_topic("left"), timeout=5)
+    assert 0.6 < depth.depth[128, 128] < 0.9  # bob's face, straight ahead
+
+    # bob's pupils are where his eye poses put them, and move when his joints change
+    for bob_joints in ({}, {"left_eye_pan": math.radians(15), "right_eye_pan": math.radians(15),
+                           "eye_tilt": math.radians(8)}):
+        want = {n: bob_joints.get(n, 0.0) for n in JOINT_NAMES}
+        if bob_joints:
+            c.wait_for_subscribers(topics.avatar_joint_states("bob"), timeout=5)
+            c.publish(topics.avatar_joint_states("bob"), _joints(**bob_joints))
+        pupils = np.array([p[:3, 3] + EYE_RADIUS * p[:3, 0]
+                           for p in eye_poses(bob.head, want, bob.base).values()])
+        expected = project(pupils, first.camera)
+        frame = first
+        seen = _pupil_centroids(frame.image, expected[:, 0].mean())
+        for _ in range(20):  # the next frames; the first may predate the joint state
+            if np.abs(seen - expected).max() < 1.0:
+                break
+            frame = c.wait_for(topics.image_topic("left"), timeout=5)
+            seen = _pupil_centroids(frame.image, expected[:, 0].mean())
+        np.testing.assert_allclose(seen, expected, atol=1.0)
+
+    # each joint-state change is rendered right away: three pans 0.3 s apart give three frames
+    # although the periodic rate (0.5 Hz) would give at most one
+    c.wait_for_subscribers(topics.JOINT_STATES, timeout=5)
+    pans = [math.radians(a) for a in (10.0, 12.0, 14.0)]
+    for pan in pans:
+        c.publish(topics.JOINT_STATES, _joints(left_eye_pan=pan))
+        c.spin_for(0.3)
+    for pan in pans:
+        pose = optical_pose(eye_poses(head, _joints(left_eye_pan=pan).as_dict())["left"])
+        moved = c.wait_for(topics.image_topic("left"), lambda x, p=pose: _pose_is(x, p),
+                           timeout=1.0)
+    assert not np.array_equal(moved.image, first.image)
+    right = c.wait_for(topics.image_topic("right"), timeout=5)
+    assert np.allclose(right.camera.pose_matrix(),
+                       optical_pose(eye_poses(head, np.zeros(5))["right"]))
