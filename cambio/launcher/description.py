@@ -331,10 +331,9 @@ class _Loader:
         declared = {a.name: a for a in arguments}
         for name in given:
             if name not in declared:
-                where = ("given on the command line" if origin is None
-                         else f"given by {origin.file} {origin.key}")
-                self.report(*self._given_at(file, origin, name),
-                            f"{file} has no argument {name!r} ({where}); declared: "
+                what = (f"no argument {name!r} (given on the command line)" if origin is None
+                        else f"{file} has no argument {name!r}")
+                self.report(*self._given_at(file, origin, name), f"{what}; declared: "
                             f"{_names(declared)}{_suggest(name, declared)}")
         values = {}
         for i, arg in enumerate(arguments):
