@@ -23,6 +23,7 @@ import collections
 import importlib.resources
 import logging
 import os
+import termios
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -355,15 +356,18 @@ class DynamixelBackend(Backend):
 
     def _torque_off_all(self) -> None:
         """Broadcast Torque Enable 0, then confirm servo by servo (logging, never raising)."""
-        self._recover_port()
-        result = self._ph.write1ByteTxOnly(self._port, p.BROADCAST_ID, ct.TORQUE_ENABLE, 0)
-        if result != _COMM_OK:
-            self.log.error("broadcast torque off failed: %s", self._ph.getTxRxResult(result))
-        for servo in self._servos:
-            try:
-                self._write(servo, "torque_enable", 0)
-            except HardwareError as exc:
-                self.log.error("torque off not confirmed: %s", exc)
+        try:
+            self._recover_port()
+            result = self._ph.write1ByteTxOnly(self._port, p.BROADCAST_ID, ct.TORQUE_ENABLE, 0)
+            if result != _COMM_OK:
+                self.log.error("broadcast torque off failed: %s", self._ph.getTxRxResult(result))
+            for servo in self._servos:
+                try:
+                    self._write(servo, "torque_enable", 0)
+                except HardwareError as exc:
+                    self.log.error("torque off not confirmed: %s", exc)
+        except (OSError, termios.error, serial.SerialException) as exc:
+            self.log.error("torque off failed, the port is gone: %s", exc)
 
     def _torque_off_at_exit(self) -> None:
         try:

@@ -221,7 +221,7 @@ class Servo:
         else:
             self.velocity = direction * reachable
         step = self.velocity * dt
-        if (goal - self.position - step) * err <= 0 and abs(self.velocity) <= a_max * dt + 1e-9:
+        if step * err <= 0 or abs(step) >= abs(err):  # arrives this step: settle on the goal
             self.position, self.velocity = goal, 0.0
         else:
             self.position += step
@@ -604,6 +604,8 @@ class EmulatorProcess:
 def _serve_stdin(kwargs: dict) -> None:
     """Child side of :class:`EmulatorProcess`."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+    if kwargs.get("models"):  # JSON turned the IDs into strings
+        kwargs["models"] = {int(k): v for k, v in kwargs["models"].items()}
     try:
         bus = Bus(**kwargs)
         print(bus.start(), flush=True)
