@@ -108,7 +108,11 @@ class AttentionRequest(Message):
 @register
 @dataclass(kw_only=True)
 class GazeTarget(Message):
-    """A resolved world point to fixate (metres, world frame), with the request it answers."""
+    """A resolved world point to fixate (metres, world frame), with the request it answers.
+
+    source: where the point came from: ``zbuffer`` (a depth image), ``world`` (given by the
+    request), ``disparity`` (stereo disparity, converged) or ``disparity_step`` (an
+    intermediate guess of the disparity baseline, sent with ``request_id`` 0)."""
 
     SCHEMA = "cambio/GazeTarget"
     header: Header = field(default_factory=_header)

@@ -167,7 +167,8 @@ class PerceptionNode(Node):
             if self.params["vergence_source"] == "disparity" and req.kind in ("pixel", "object"):
                 self._start_vergence(req)
             else:
-                self._send_target(req, self._resolve(req), "zbuffer")
+                source = "world" if req.kind == "world" else "zbuffer"
+                self._send_target(req, self._resolve(req), source)
         except TargetError as exc:
             self._answer_failure(req, exc.phase, exc.reason)
 

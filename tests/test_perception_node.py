@@ -88,7 +88,8 @@ def test_requests_resolve_to_targets_or_reasons(zbuffer_graph):
     assert state.phase == "invalid" and "unknown object 'unicorn'" in state.reason
 
     _request(c, 7, kind="world", world=[2.0, 0.5, 0.3])
-    assert target(7).point == [2.0, 0.5, 0.3]
+    passed = target(7)
+    assert passed.point == [2.0, 0.5, 0.3] and passed.source == "world"
 
 
 def test_fovea_and_features_are_published(zbuffer_graph):
