@@ -30,7 +30,10 @@ Publishes:
   fixated, measures the disparity between the two foveas in the next eye images (coarse to
   fine NCC, :mod:`cambio.vision.disparity`), corrects the depth and repeats until the
   disparity is zero within ``disparity_tolerance_px`` (pixels of the finest fovea level that
-  matched). Only then does it publish the target with the request's id and source
+  matched; the surface point the reference eye's line of sight meets, triangulated from the
+  disparity, is projected on the request's ray, so for an overview pixel the guess converges
+  where that ray meets the surface). Only then does it publish the target with the request's
+  id and source
   ``disparity``, so that whoever waits on that id sees the converged fixation. The reference
   eye is the right one for a right-eye pixel, the left one otherwise. No texture, no
   correlation, control refusing a step, a step not fixated within
