@@ -4,6 +4,8 @@ scene; its eye cameras follow /head/joint_states; another avatar's eyes follow i
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +17,8 @@ from cambio.kinematics import JOINT_NAMES, HeadDescription, eye_poses, optical_p
 from cambio.messages import topics
 from cambio.render import parse_scene
 from cambio.render.renderer import EYE_RADIUS
-from cambio.runtime import GraphClient
-from tests.support.graph import launched
+from cambio.runtime import GraphClient, Registry
+from tests.support.graph import free_tcp_endpoint, graph_env, launched
 
 LAUNCH = Path(__file__).resolve().parents[1] / "launch" / "environment.yaml"
 BOB = {"name": "bob", "position": [0.88, 0.0325, 0.0], "orientation_deg": [0, 0, 180]}
@@ -99,3 +101,20 @@ def _check_graph(c: GraphClient, head: HeadDescription, bob) -> None:
     right = c.wait_for(topics.image_topic("right"), timeout=5)
     assert np.allclose(right.camera.pose_matrix(),
                        optical_pose(eye_poses(head, np.zeros(5))["right"]))
+
+
+def test_a_bad_scene_file_stops_the_node_with_a_message_naming_object_and_field(
+        tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("objects:\n  - {name: lamp, shape: cone, position: [1, 0, 0]}\n")
+    master = free_tcp_endpoint()
+    registry = Registry(master)
+    registry.start()
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "cambio.runtime.run", "--type", "environment", f"scene:={bad}"],
+            env=graph_env(master), capture_output=True, text=True, timeout=60)
+    finally:
+        registry.stop()
+    assert proc.returncode == 2
+    assert "object 'lamp' (objects[0]): field 'shape': unknown shape 'cone'" in proc.stderr
