@@ -21,6 +21,12 @@ depth from stereo disparity.
 
    The eyes are put on each guess exactly (control's eye inverse, neck still), so the figures
    are the methods' own, not the controller's. Rendering time is excluded from both.
+3. The same two paths on the default scene's flat-coloured objects, rendered by the
+   environment's renderer: the neck centres the object (control's inverse), the request is the
+   left eye's central pixel (the ray through its centre), disparity starts from several
+   guesses.
+   Reported: steps, the last disparity, and how far the disparity fixation lies from the
+   Z-buffer one (and, for spheres, the Z-buffer's from the analytic surface).
 """
 
 from __future__ import annotations
@@ -32,8 +38,8 @@ import time
 import numpy as np
 
 from cambio import messages as m
-from cambio.kinematics import HeadDescription
-from cambio.kinematics.inverse import solve_eyes
+from cambio.kinematics import JOINT_NAMES, HeadDescription
+from cambio.kinematics.inverse import centered_neck, solve_eyes
 from cambio.render import Renderer
 from cambio.vision import disparity as dp
 from cambio.vision import synthetic as sy
@@ -126,6 +132,94 @@ def compare(distance: float, repeats: int) -> dict[str, float]:
     }
 
 
+FLAT_OBJECTS = ("red_ball", "yellow_ball", "blue_cylinder", "green_box")
+GUESSES = (0.6, 1.0, 2.0)
+
+
+def head_joints(point: np.ndarray) -> dict[str, float]:
+    """Neck centred on ``point``, eyes fixating it."""
+    pan, tilt = centered_neck(HEAD, point)
+    return dict(zip(JOINT_NAMES, solve_eyes(HEAD, point, pan, tilt).joints(pan, tilt),
+                    strict=True))
+
+
+def flat_objects() -> list[dict[str, object]]:
+    from cambio.nodes.environment import load_setup
+
+    scene, head = load_setup("", "")
+    renderer = Renderer(scene, head)
+    rows = []
+    try:
+        for name in FLAT_OBJECTS:
+            obj = scene.object(name)
+            centre = np.asarray(obj.position, dtype=float)
+            renderer.set_joints(head_joints(centre))
+            cam = renderer.eye_cameras()["left"]
+            _, depth = renderer.render(cam)
+            pixel = (cam.cx + 0.5, cam.cy + 0.5)  # the centre of the pixel picking reads
+            zpoint = resolve_pixel("left", pixel, {"left": _stamped(cam, depth)}, time.time(), 1.0)
+            origin, direction = dp.ray(cam, *pixel)
+            analytic = _sphere_hit(origin, direction, centre, obj.dims[0]) \
+                if obj.shape == "sphere" else None
+            for guess in GUESSES:
+                rows.append({"object": name, "guess": guess, "zpoint": zpoint,
+                             "analytic": analytic,
+                             **_verge_rendered(renderer, origin, direction, guess)})
+    finally:
+        renderer.release()
+    return rows
+
+
+def _sphere_hit(origin: np.ndarray, direction: np.ndarray, centre: np.ndarray,
+                radius: float) -> np.ndarray:
+    b = float(direction @ (origin - centre))
+    c = float((origin - centre) @ (origin - centre)) - radius**2
+    return origin + (-b - math.sqrt(b * b - c)) * direction
+
+
+def _stamped(cam: m.CameraInfo, depth: np.ndarray) -> m.Depth:
+    msg = m.Depth(camera=cam, depth=depth)
+    msg.header.stamp = time.time()
+    return msg
+
+
+def _verge_rendered(renderer: Renderer, origin: np.ndarray, direction: np.ndarray,
+                    guess: float) -> dict[str, object]:
+    for steps in range(1, 11):
+        renderer.set_joints(head_joints(origin + guess * direction))
+        cams = renderer.eye_cameras()
+        left, right = renderer.render(cams["left"])[0], renderer.render(cams["right"])[0]
+        try:
+            step = dp.refine_depth((origin, direction), left, cams["left"], right, cams["right"])
+        except dp.DisparityError as exc:
+            return {"steps": steps, "error": str(exc)}
+        guess = step.depth
+        if step.converged:
+            break
+    return {"steps": steps, "point": step.point, "disparity": step.disparity,
+            "converged": step.converged}
+
+
+def print_flat(rows: list[dict[str, object]]) -> None:
+    print("Flat-coloured objects of the default scene (environment renderer), request = the "
+          "left eye's central pixel, the head centred on the object")
+    header = (f"{'object':>13} {'guess m':>7} | {'steps':>5} {'last d px':>9} {'level':>5} | "
+              f"{'|disp - zbuf| mm':>16} | {'|zbuf - surface| mm':>19}")
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        surface = ("" if r["analytic"] is None
+                   else f"{1e3 * np.linalg.norm(r['zpoint'] - r['analytic']):19.2f}")
+        if "error" in r:
+            print(f"{r['object']:>13} {r['guess']:7.1f} | {r['steps']:5d} failed: {r['error']}")
+            continue
+        d = r["disparity"]
+        flag = "" if r["converged"] else " (not converged)"
+        print(f"{r['object']:>13} {r['guess']:7.1f} | {r['steps']:5d} {d.pixels:9.2f} "
+              f"{d.level:5d} | {1e3 * np.linalg.norm(r['point'] - r['zpoint']):16.1f} | "
+              f"{surface}{flag}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=2000, help="frames for the fovea timing")
@@ -150,6 +244,8 @@ def main() -> None:
               f"{r['dp_ms'] / r['zb_ms']:6.0f}x | {r['zb_frames']:11d} {r['dp_frames']:4d} | "
               f"{r['zb_verg_deg']:17.5f} {r['dp_verg_deg']:7.4f} | {r['zb_mm']:16.3f} "
               f"{r['dp_mm']:6.1f}{flag}")
+    print()
+    print_flat(flat_objects())
 
 
 if __name__ == "__main__":
