@@ -51,6 +51,7 @@ def test_environment_node_renders_what_the_joint_states_say(tmp_path: Path) -> N
     with launched(LAUNCH, args) as graph, GraphClient(master=graph.master) as c:
         try:
             _check_graph(c, head, bob)
+            _check_scene_param(c, tmp_path)
         except (TimeoutError, AssertionError) as exc:
             raise AssertionError(f"{exc}\n--- graph output ---\n{graph.output()}") from exc
 
@@ -101,6 +102,25 @@ def _check_graph(c: GraphClient, head: HeadDescription, bob) -> None:
     right = c.wait_for(topics.image_topic("right"), timeout=5)
     assert np.allclose(right.camera.pose_matrix(),
                        optical_pose(eye_poses(head, np.zeros(5))["right"]))
+
+
+def _check_scene_param(c: GraphClient, tmp_path: Path) -> None:
+    """`cambio param set environment scene ...`: a good file replaces the scene, a bad one is
+    refused and the current scene kept."""
+    other = tmp_path / "other.yaml"
+    other.write_text(yaml.safe_dump({"objects": [{"name": "cube", "shape": "box",
+                                                  "size": [0.1, 0.1, 0.1],
+                                                  "position": [1, 0, 0]}]}))
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("objects: [{name: cube, shape: box, size: [0.1, 0.1], position: [1, 0, 0]}]\n")
+    for path in (other, bad):
+        reply = c.node_request("environment", {"op": "set_param", "name": "scene",
+                                               "value": str(path)})
+        assert "error" not in reply, reply
+    c.spin_for(1.5)
+    c.inbox[topics.SCENE].clear()
+    scene = c.wait_for(topics.SCENE, timeout=5)
+    assert [o.name for o in scene.objects] == ["cube"]
 
 
 def test_a_bad_scene_file_stops_the_node_with_a_message_naming_object_and_field(

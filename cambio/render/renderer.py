@@ -84,8 +84,9 @@ def shared_context():
         except Exception as exc:  # moderngl raises plain Exception when EGL is missing
             raise RuntimeError(
                 "cannot create a headless OpenGL 3.3 context through EGL "
-                f"({exc}); install Mesa's EGL and DRI drivers (Debian/Ubuntu: libegl1 "
-                "libgl1-mesa-dri), which render on the CPU when there is no GPU") from exc
+                f"({exc}); install Mesa's EGL and its llvmpipe CPU renderer: scripts/setup.sh, "
+                "or on Debian/Ubuntu apt-get install libegl1 libgl1 libegl-mesa0 "
+                "libgl1-mesa-dri libgbm1 libegl-dev libgl-dev") from exc
     return _CONTEXT
 
 
