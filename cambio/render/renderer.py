@@ -100,6 +100,12 @@ class _Item:
     eye: bool = False
     iris: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
+    def __post_init__(self) -> None:
+        # normals transform by the inverse transpose (the shell and eyes are scaled spheres);
+        # GL reads matrices column-major, hence the transposes
+        normal = np.linalg.inv(self.model[:3, :3]).T
+        self.normal_bytes = normal.T.astype(np.float32).tobytes()
+
 
 def gl_projection(camera: CameraInfo) -> np.ndarray:
     """clip_T_optical: maps the optical frame (z forward, y down) to GL clip space so that the
@@ -113,10 +119,16 @@ def gl_projection(camera: CameraInfo) -> np.ndarray:
 
 
 def linear_depth(window_depth: np.ndarray, near: float, far: float) -> np.ndarray:
-    """Depth-buffer values in [0, 1] to metres along the optical axis; 1 (cleared) -> inf."""
-    d = window_depth.astype(np.float64)
-    z = (far * near) / (far - d * (far - near))
-    return np.where(d >= 1.0, np.inf, z).astype(np.float32)
+    """Depth-buffer values in [0, 1] to metres along the optical axis; 1 (cleared) -> inf.
+
+    Computed as n·f / (n + (1 − d)·(f − n)) in float32: 1 − d is exact for d in [0.5, 1], so
+    there is no cancellation near the far plane."""
+    d = np.asarray(window_depth, dtype=np.float32)
+    e = np.float32(1.0) - d
+    with np.errstate(divide="ignore"):
+        z = np.float32(near * far) / (np.float32(near) + e * np.float32(far - near))
+    z[d >= 1.0] = np.inf
+    return z
 
 
 def avatar_parts(head: HeadDescription, joints: Mapping[str, float], base: np.ndarray,
@@ -249,9 +261,8 @@ class Renderer:
 
     def _draw(self, item: _Item, view_proj: np.ndarray) -> None:
         vao = self._vaos[item.mesh][0]
-        normal = np.linalg.inv(item.model[:3, :3]).T
         self.prog["u_mvp"].write((view_proj @ item.model).T.astype(np.float32).tobytes())
-        self.prog["u_normal"].write(normal.T.astype(np.float32).tobytes())
+        self.prog["u_normal"].write(item.normal_bytes)
         self.prog["u_color"].value = tuple(item.color)
         self.prog["u_eye"].value = int(item.eye)
         self.prog["u_iris"].value = tuple(item.iris)
