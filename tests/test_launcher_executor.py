@@ -1,13 +1,18 @@
 """The executor's process handling with plain child commands (no registry, no runtime):
-output forwarding, shutdown from another thread, and nothing left in a node's process group."""
+output forwarding, shutdown from another thread, nothing left in a node's process group; and a
+registry endpoint already in use."""
 
 from __future__ import annotations
 
 import io
 import re
+import socket
 import sys
 import threading
 
+import pytest
+
+from cambio.cli.main import main
 from cambio.launcher.description import LaunchDescription, NodeDescription
 from cambio.launcher.executor import Executor
 from tests.support.graph import still_alive
@@ -62,3 +67,14 @@ def test_what_a_node_leaves_in_its_process_group_is_killed() -> None:
     code, out, _ = run_script({"parent": script})
     grandchild = int(re.search(r"grandchild (\d+)", out).group(1))
     assert code == 0 and still_alive([grandchild]) == []
+
+
+def test_a_busy_registry_endpoint_is_reported_before_any_node_starts(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        endpoint = f"tcp://127.0.0.1:{busy.getsockname()[1]}"
+        assert main(["launch", "demo", "--master", endpoint]) == 1
+    err = capsys.readouterr().err
+    assert f"cannot serve the registry on {endpoint}" in err and "started" not in err

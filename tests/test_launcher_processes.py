@@ -9,6 +9,8 @@ import textwrap
 import time
 from pathlib import Path
 
+import pytest
+
 from cambio.messages import Count
 from cambio.runtime import GraphClient
 from tests.support.graph import alive, launched
@@ -22,12 +24,14 @@ def write(directory: Path, text: str) -> Path:
     return path
 
 
-def test_ctrl_c_ends_every_node_in_order(tmp_path: Path) -> None:
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_or_sigterm_ends_every_node_in_order(signum: int) -> None:
     with launched("demo") as graph:
         graph.wait_for_nodes({"counter", "camera", "listener"})
         pids = [p for ps in graph.pids().values() for p in ps]
         assert len(pids) == 3 and all(alive(p) for p in pids)
-        assert graph.stop() == 0
+        graph.process.send_signal(signum)
+        assert graph.wait() == 0
         assert not any(alive(p) for p in pids)
     out = graph.output()
     for name in ("counter", "camera", "listener"):
