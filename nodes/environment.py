@@ -100,6 +100,7 @@ class EnvironmentNode(Node):
             return
         try:
             self._overview = self._overview_camera()
+            self._clip = _clip_planes(self.params)
         except ValueError as exc:
             self.log.error("%s", exc)
             self.request_shutdown(2)
@@ -130,6 +131,11 @@ class EnvironmentNode(Node):
                 return
             self._subscribe_avatars()
             self.publish_scene()
+        if name in ("near", "far"):
+            try:
+                self._clip = _clip_planes(self.params)
+            except ValueError as exc:
+                self.log.error("keeping near, far = %s: %s", self._clip, exc)
         if name in SCENE_PARAMS or name.startswith("overview_"):
             try:
                 self._overview = self._overview_camera()
@@ -184,7 +190,7 @@ class EnvironmentNode(Node):
         self._last_eyes = time.monotonic()
         self._dirty = False
         p = self.params
-        cams = self.renderer.eye_cameras(p["width"], p["height"], p["fov_deg"], p["near"], p["far"])
+        cams = self.renderer.eye_cameras(p["width"], p["height"], p["fov_deg"], *self._clip)
         for eye, cam in cams.items():
             if self._wanted(eye):
                 self._publish(eye, cam, show_self=False)
@@ -242,3 +248,11 @@ def _point(value: list, name: str) -> list[float] | None:
     if len(value) != 3 or not all(isinstance(v, int | float) and math.isfinite(v) for v in value):
         raise ValueError(f"parameter {name!r} must be [x, y, z] in metres, got {value!r}")
     return [float(v) for v in value]
+
+
+def _clip_planes(params: dict) -> tuple[float, float]:
+    """The eye cameras' (near, far) clip planes (m), checked."""
+    near, far = params["near"], params["far"]
+    if not near < far:
+        raise ValueError(f"parameters 'near' and 'far' need near < far, got {near} and {far} m")
+    return near, far
