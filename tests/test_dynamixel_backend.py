@@ -128,6 +128,15 @@ def test_a_wrong_model_fails_start_up_naming_joint_id_and_models():
         backend(emu.port).open()
 
 
+def test_status_return_level_below_2_is_raised_at_start_up(emulator):
+    emulator.poke(2, "status_return_level", 0)
+    emulator.poke(4, "status_return_level", 1)
+    with backend(emulator.port) as be:
+        assert be.health().ok
+        assert emulator.snapshot(2)["status_return_level"] == 2
+        assert emulator.snapshot(4)["status_return_level"] == 2
+
+
 def test_a_servo_with_a_latched_error_is_rebooted_at_start_up(emulator):
     emulator.overload(3)
     with backend(emulator.port) as be:
@@ -178,7 +187,10 @@ def test_an_id_that_stops_answering_leads_to_the_safe_state_within_the_budget(em
         assert be.stats["faults"] == be.config.error_budget + 1
         assert "not answering: joint neck_tilt (ID 2, xm430-w350)" in be.health().message
         assert all(emulator.snapshot(i)["torque_enable"] == 0 for i in (1, 3, 4, 5))
-        assert isinstance(be.read_state().position, np.ndarray)  # still answers, stale data
+        start = time.monotonic()
+        for _ in range(20):  # the caller's loop is not stalled by the dead bus any more
+            assert be.read_state().position.shape == (5,)
+        assert time.monotonic() - start < 0.2
     assert "not answering: joint neck_tilt (ID 2" in caplog.text
 
 

@@ -42,6 +42,8 @@ from . import protocol as p
 _COMM_OK = sdk.COMM_SUCCESS
 _RETRYABLE_STATUS = {p.StatusError.CRC}
 _DRAIN_S = 0.002  # after a failed transaction: let late bytes arrive, then drop them
+_SETTLE_S = 0.05  # after a write whose reply we do not wait for
+SAFE_READ_PERIOD_S = 0.2  # in the safe state, how often the joints are still read
 
 
 def default_config_path() -> str:
@@ -129,7 +131,16 @@ class DynamixelBackend(Backend):
         if self._port is None:
             return self._last
         now = time.monotonic()
-        if self._health.ok and now >= self._next_error_poll:
+        if not self._health.ok:
+            # safe state: keep reporting where the joints are, without retries and at most
+            # every SAFE_READ_PERIOD_S, so a dead bus cannot stall the caller
+            if now >= self._next_error_poll:
+                self._next_error_poll = now + SAFE_READ_PERIOD_S
+                self._recover_port()
+                if self._read_group.txRxPacket() == _COMM_OK:
+                    self._decode_block()
+            return self._last
+        if now >= self._next_error_poll:
             self._next_error_poll = now + self.config.hardware_error_period_s
             self._poll_hardware_errors()
         self._read_block()
@@ -182,16 +193,21 @@ class DynamixelBackend(Backend):
                 raise HardwareError(f"{servo.label()}: {name} is not at address {address}")
 
     def _ensure_status_replies(self, servo: cfg.JointServo) -> None:
-        """Status Return Level 2 (reply to everything); sent without waiting, since a servo at
-        level 0 or 1 would never answer the write itself."""
+        """Status Return Level 2 (reply to everything). A servo at level 0 answers no READ and
+        at level 1 no WRITE, so the fix is sent without waiting for a reply, then let settle."""
         self._recover_port()
         item = servo.model.item("status_return_level")
+        level, result, error = self._ph.read1ByteTxRx(self._port, servo.id, item.address)
+        if result == _COMM_OK and level == 2:
+            return
+        self.log.warning("%s: Status Return Level %s, setting 2", servo.label(),
+                         level if result == _COMM_OK else "unknown (no reply to READ)")
         result = self._ph.write1ByteTxOnly(self._port, servo.id, item.address, 2)
-        time.sleep(_DRAIN_S)
-        self._port.clearPort()
         if result != _COMM_OK:
             raise HardwareError(f"{servo.label()}: cannot send Status Return Level: "
                                 f"{self._ph.getTxRxResult(result)}")
+        time.sleep(_SETTLE_S)  # a servo that was at level 2 after all answers the write
+        self._port.clearPort()
 
     def _configure(self, servo: cfg.JointServo) -> None:
         """EEPROM items (only where they differ, to spare the flash) and RAM profiles."""
@@ -243,10 +259,14 @@ class DynamixelBackend(Backend):
         self._fault("sync write of goal positions keeps failing")
 
     def _read_block(self) -> bool:
-        group = self._read_group
-        if not self._sync_read(group, "state"):
+        if not self._sync_read(self._read_group, "state"):
             self._diagnose("sync read of present position/velocity/current")
             return False
+        self._decode_block()
+        return True
+
+    def _decode_block(self) -> None:
+        group = self._read_group
         ids = [s.id for s in self._servos]
         pos = np.array([group.getData(i, ct.PRESENT_POSITION, 4) for i in ids], dtype=np.int64)
         vel = np.array([group.getData(i, ct.PRESENT_VELOCITY, 4) for i in ids], dtype=np.int64)
@@ -257,7 +277,6 @@ class DynamixelBackend(Backend):
                                   time.time())
         self.load = np.array([v * (ct.CURRENT_UNIT_A if s.model.load_unit == "current_A"
                                    else 1e-3) for v, s in zip(load, self._servos, strict=True)])
-        return True
 
     def _sync_read(self, group: sdk.GroupSyncRead, what: str) -> bool:
         for attempt in range(self.config.retries + 1):

@@ -329,6 +329,11 @@ class Bus:
             servo.advance(time.monotonic())
             servo.overload()
 
+    def poke(self, dxl_id: int, name: str, value: int) -> None:
+        """Set an item directly, bypassing the access rules (a servo configured earlier)."""
+        with self._lock:
+            self.servos[dxl_id]._set(name, value)
+
     def inject_garbage(self, n: int = 16) -> None:
         self._send(self._garbage(n))
 
@@ -480,9 +485,7 @@ class Bus:
                 deadline += len(out) * 10 / baud
             if out is None:
                 continue
-            pause = deadline - time.monotonic()
-            if pause > 0:
-                time.sleep(pause)
+            _wait_until(deadline)
             self._send(out)
 
     def _faulty(self, servo: Servo, packet: bytes) -> bytes | None:
@@ -515,6 +518,13 @@ class Bus:
             view = view[n:]
 
 
+def _wait_until(deadline: float) -> None:
+    """Sleep, then spin the last fraction of a millisecond (sleep alone overshoots ~0.1 ms)."""
+    while (left := deadline - time.monotonic()) > 0:
+        if left > 0.0006:
+            time.sleep(left - 0.0004)
+
+
 def _only(servos: dict[int, Servo], dxl_id: int) -> list[Servo]:
     return [servos[dxl_id]] if dxl_id in servos else []
 
@@ -543,7 +553,7 @@ class EmulatorProcess:
     JSON request per line on stdin and exits when stdin closes, so it never outlives us.
     """
 
-    _API = ("set_fault", "overload", "inject_garbage", "snapshot", "info", "counters",
+    _API = ("set_fault", "overload", "inject_garbage", "poke", "snapshot", "info", "counters",
             "torque_off_everywhere")
 
     def __init__(self, **bus_kwargs: object):
