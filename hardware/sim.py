@@ -5,7 +5,7 @@ the head description) allow, braking so as to stop on the goal: the time-optimal
 with a trapezoidal profile. Goals take effect ``latency_s`` after they are written. The motors
 are integrated in steps of at most ``step_s`` up to the time of each read or write, taken from
 ``clock`` (``time.monotonic`` by default; a test passes its own to run faster than real time).
-With torque off a motor stops where it is.
+With torque off a motor stops where it is; the joint limits are hard stops.
 """
 
 from __future__ import annotations
@@ -112,10 +112,20 @@ class SimBackend(Backend):
             self._goal = self._queue.popleft()[1]
 
     def _step(self, h: float) -> None:
-        """One step of the time-optimal approach to the goal (velocity, then position)."""
+        """One step of the time-optimal approach to the goal (velocity, then position).
+
+        The braking speed is the discrete one: from it, slowing by ``amax·h`` per step stops
+        the motor exactly on the goal, so a goal that holds still is reached without overshoot.
+        Positions stop at the joint limits (the mechanical end stops).
+        """
         err = self._goal - self._pos
-        stop_speed = np.sqrt(2.0 * self._amax * np.abs(err))
-        wanted = np.sign(err) * np.minimum(np.minimum(self._vmax, stop_speed), np.abs(err) / h)
-        dv = np.clip(wanted - self._vel, -self._amax * h, self._amax * h)
-        self._vel = self._vel + dv
-        self._pos = self._pos + self._vel * h
+        dist = np.abs(err)
+        ah = self._amax * h
+        # k whole braking steps of −ah and a last partial one cover exactly `dist`
+        k = np.floor(np.sqrt(0.25 + 2.0 * dist / (ah * h)) - 0.5)
+        stop_speed = dist / (h * (k + 1.0)) + 0.5 * ah * k
+        wanted = np.sign(err) * np.minimum(self._vmax, stop_speed)
+        self._vel = self._vel + np.clip(wanted - self._vel, -ah, ah)
+        pos = self._pos + self._vel * h
+        self._pos = np.clip(pos, self._lower, self._upper)
+        self._vel[pos != self._pos] = 0.0

@@ -28,11 +28,10 @@ from cambio.kinematics import (
     eye_errors,
     fixation_point,
     gaze_angles,
-    solve_eyes,
 )
 from cambio.kinematics.inverse import LEFT_PAN, NECK_PAN, NECK_TILT, RIGHT_PAN
 
-from .policy import EYE_JOINTS, Plan, Policy, Stage, clamp_eyes, make_policy
+from .policy import EYE_JOINTS, Plan, Policy, Stage, clamp_eyes, make_policy, try_solve
 from .targets import Rejection, validate_target
 from .timing import TimingConfig
 
@@ -215,9 +214,10 @@ class Controller:
         ahead of the measured one (counter-rotation to the neck's motion)."""
         neck = q[[NECK_PAN, NECK_TILT]] + v[[NECK_PAN, NECK_TILT]] * self.timing.lookahead_s
         neck = np.clip(neck, self._lower[:2], self._upper[:2])
-        sol = clamp_eyes(self.head, solve_eyes(self.head, self.target, neck[0], neck[1],
-                                               self.base))
-        return sol.joints(neck[0], neck[1])
+        sol = try_solve(self.head, self.target, neck[0], neck[1], self.base)
+        if sol is None:
+            return self.command.copy()
+        return clamp_eyes(self.head, sol).joints(neck[0], neck[1])
 
     def _guard_vergence(self, motion: _Motion, goals: np.ndarray, q: np.ndarray,
                         v: np.ndarray) -> None:

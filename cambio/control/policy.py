@@ -169,27 +169,48 @@ def _limit_reason(head: HeadDescription, point: np.ndarray, q: np.ndarray) -> st
     return f"target {where} is beyond reach: it needs {'; '.join(parts)} with {', '.join(neck)}"
 
 
+def try_solve(head: HeadDescription, point: np.ndarray, neck_pan: float, neck_tilt: float,
+              base: np.ndarray | None = None) -> EyeSolution | None:
+    """:func:`~cambio.kinematics.solve_eyes`, or None for the one neck pose that puts the
+    point on the eye-tilt axis (another pose will do)."""
+    try:
+        return solve_eyes(head, point, neck_pan, neck_tilt, base)
+    except ValueError:
+        return None
+
+
+def _tilt_ok(head: HeadDescription, sol: EyeSolution | None) -> bool:
+    return sol is not None and head.limits["eye_tilt"].contains(sol.eye_tilt)
+
+
+def _pans_ok(head: HeadDescription, sol: EyeSolution | None) -> bool:
+    lim = head.limits
+    return (sol is not None and lim["left_eye_pan"].contains(sol.left_pan)
+            and lim["right_eye_pan"].contains(sol.right_pan))
+
+
 def thesis_neck(head: HeadDescription, point: np.ndarray, neck_pan: float, neck_tilt: float,
                 tries: int, base: np.ndarray | None = None) -> np.ndarray | Rejection:
     """The thesis' four sub-tasks, repeated at most ``tries`` times: the joint vector that
     fixates ``point`` moving the neck only where the eyes cannot do it alone."""
     lim = head.limits
     pan, tilt = neck_pan, neck_tilt
-    sol = solve_eyes(head, point, pan, tilt, base)
+    sol = try_solve(head, point, pan, tilt, base)
     for _ in range(max(1, tries)):
-        if not lim["eye_tilt"].contains(sol.eye_tilt):
+        if not _tilt_ok(head, sol):
             centred = centered_tilt(head, point, pan, base)
             if centred is not None:
                 tilt = lim["neck_tilt"].clamp(centred)
-                sol = solve_eyes(head, point, pan, tilt, base)
-        if not (lim["left_eye_pan"].contains(sol.left_pan)
-                and lim["right_eye_pan"].contains(sol.right_pan)):
+                sol = try_solve(head, point, pan, tilt, base)
+        if not _pans_ok(head, sol):
             centred = centered_pan(head, point, base)
             if centred is not None:
                 pan = lim["neck_pan"].clamp(centred)
-                sol = solve_eyes(head, point, pan, tilt, base)
-        if eyes_within_limits(head, sol):
+                sol = try_solve(head, point, pan, tilt, base)
+        if sol is not None and eyes_within_limits(head, sol):
             return sol.joints(pan, tilt)
+    if sol is None:
+        return Rejection("unreachable", f"target {list(point)} lies on the eye-tilt axis")
     return Rejection("unreachable", _limit_reason(head, point, sol.joints(pan, tilt)))
 
 
@@ -256,9 +277,10 @@ class HumanPolicy(Policy):
             track = eye_track(head, timing, EYE_JOINTS, start, landing)
             q_neck = start.copy()
             neck.sample(start, track.end, q_neck)
-            sol = clamp_eyes(head, solve_eyes(head, point, q_neck[NECK_PAN], q_neck[NECK_TILT],
-                                              base))
-            landing = sol.joints(q_neck[NECK_PAN], q_neck[NECK_TILT])
+            sol = try_solve(head, point, q_neck[NECK_PAN], q_neck[NECK_TILT], base)
+            if sol is None:
+                break
+            landing = clamp_eyes(head, sol).joints(q_neck[NECK_PAN], q_neck[NECK_TILT])
         return eye_track(head, timing, EYE_JOINTS, start, landing)
 
     @staticmethod
@@ -282,8 +304,9 @@ class HumanPolicy(Policy):
         for margin in (timing.eye_range_fraction, 1.0):
             def pose(f: float, margin: float = margin) -> np.ndarray | None:
                 neck = start[:2] + f * (full - start[:2])
-                sol = solve_eyes(head, point, neck[0], neck[1], base)
-                return sol.joints(*neck) if _comfortable(head, sol, margin) else None
+                sol = try_solve(head, point, neck[0], neck[1], base)
+                ok = sol is not None and _comfortable(head, sol, margin)
+                return sol.joints(*neck) if ok else None
 
             found = pose(fraction)
             if found is None:

@@ -144,22 +144,30 @@ def fixation_point(head: HeadDescription, joints: Mapping[str, float] | np.ndarr
     eye), i.e. the eyes fixate nothing.
     """
     axes = eye_axes(head, joints, base)
-    (cl, dl), (cr, dr) = axes["left"], axes["right"]
-    w0 = cl - cr
-    b = float(dl @ dr)
-    d, e = float(dl @ w0), float(dr @ w0)
+    return closest_midpoint(*axes["left"], *axes["right"])
+
+
+def closest_midpoint(c1: np.ndarray, d1: np.ndarray, c2: np.ndarray, d2: np.ndarray
+                     ) -> np.ndarray | None:
+    """Midpoint of the shortest segment between the rays ``c + t·d`` (t > 0, unit ``d``);
+    ``None`` when they are parallel or their closest points are not both ahead."""
+    w0 = c1 - c2
+    b = float(d1 @ d2)
+    d, e = float(d1 @ w0), float(d2 @ w0)
     denom = 1.0 - b * b
     if denom < _PARALLEL_EPS:
         return None
-    tl = (b * e - d) / denom
-    tr = (e - b * d) / denom
-    if tl <= 0 or tr <= 0:
+    t1 = (b * e - d) / denom
+    t2 = (e - b * d) / denom
+    if t1 <= 0 or t2 <= 0:
         return None
-    return 0.5 * ((cl + tl * dl) + (cr + tr * dr))
+    return 0.5 * ((c1 + t1 * d1) + (c2 + t2 * d2))
 
 
 def _angle_between(u: np.ndarray, v: np.ndarray) -> float:
-    return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(u @ v))
+    (a, b, c), (x, y, z) = u.tolist(), v.tolist()
+    cross = math.sqrt((b * z - c * y) ** 2 + (c * x - a * z) ** 2 + (a * y - b * x) ** 2)
+    return math.atan2(cross, a * x + b * y + c * z)
 
 
 def eye_errors(head: HeadDescription, joints: Mapping[str, float] | np.ndarray,
