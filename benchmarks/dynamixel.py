@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import tempfile
 import time
 
@@ -67,12 +68,16 @@ def paced(be: DynamixelBackend, seconds: float, rate_hz: float) -> np.ndarray:
 
 
 def measure(baud: int, wire: bool, seconds: float) -> dict[str, float]:
-    with EmulatorProcess(ids=IDS, baud=baud, wire_time=wire) as emu, \
-            DynamixelBackend(HeadDescription(), config_for(baud), port=emu.port,
-                             log=logging.getLogger("bench")) as be:
-        cycle = free_running(be, seconds) * 1e3
-        periods = paced(be, seconds, TARGET_HZ) * 1e3
-        faults = be.stats["faults"]
+    path = config_for(baud)
+    try:
+        with EmulatorProcess(ids=IDS, baud=baud, wire_time=wire) as emu, \
+                DynamixelBackend(HeadDescription(), path, port=emu.port,
+                                 log=logging.getLogger("bench")) as be:
+            cycle = free_running(be, seconds) * 1e3
+            periods = paced(be, seconds, TARGET_HZ) * 1e3
+            faults = be.stats["faults"]
+    finally:
+        os.unlink(path)
     return {"median_ms": np.median(cycle), "p99_ms": np.percentile(cycle, 99),
             "max_ms": cycle.max(), "rate_hz": 1e3 / np.median(cycle),
             "paced_hz": 1e3 / periods.mean(), "jitter_ms": periods.std(),

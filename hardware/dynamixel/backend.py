@@ -417,6 +417,8 @@ class DynamixelBackend(Backend):
         for _ in range(self.config.retries + 1):
             self._recover_port()
             value, result, error = op()
+            if result == _COMM_OK and error & p.ALERT:
+                self._next_error_poll = 0.0  # a hardware error: look at it next cycle
             if result == _COMM_OK and not error & 0x7F:
                 return value
             if result == _COMM_OK:
