@@ -27,7 +27,8 @@ Publishes:
   through. The node then verges along the ray: it publishes a GazeTarget at a guessed depth
   (the current fixation's distance along the ray, else ``disparity_initial_depth_m``) with
   ``request_id`` 0 and source ``disparity_step``, waits until control reports that point
-  fixated, measures the disparity between the two foveas in the next eye images (coarse to
+  fixated, measures the disparity between the two foveas in the first eye images whose
+  optical axes both pass within ``disparity_fixation_tol_deg`` of that point (coarse to
   fine NCC, :mod:`cambio.vision.disparity`), corrects the depth and repeats until the
   disparity is zero within ``disparity_tolerance_px`` (pixels of the finest fovea level that
   matched; the surface point the reference eye's line of sight meets, triangulated from the
@@ -36,9 +37,9 @@ Publishes:
   id and source
   ``disparity``, so that whoever waits on that id sees the converged fixation. The reference
   eye is the right one for a right-eye pixel, the left one otherwise. No texture, no
-  correlation, control refusing a step, a step not fixated within
-  ``disparity_step_timeout_s`` or no convergence in ``disparity_max_steps`` ends the request
-  with a ``no_surface``/``invalid`` state and the reason.
+  correlation, control refusing a step, a step not fixated (or no images taken there) within
+  ``disparity_step_timeout_s`` of sending it, or no convergence in ``disparity_max_steps``
+  ends the request with a ``no_surface``/``invalid`` state and the reason.
 """
 
 from __future__ import annotations
@@ -102,8 +103,10 @@ class PerceptionNode(Node):
         Param("disparity_tolerance_px", float, 0.5, "disparity counted as zero (pixels of the "
               "finest fovea level matched)", min=0.01),
         Param("disparity_max_steps", int, 8, "vergence steps before giving up", min=1),
-        Param("disparity_step_timeout_s", float, 3.0, "wait for control to fixate one step (s)",
-              min=0.1),
+        Param("disparity_step_timeout_s", float, 3.0, "wait for control to fixate one step "
+              "and for eye images taken there (s)", min=0.1),
+        Param("disparity_fixation_tol_deg", float, 0.25, "eye images count as taken at a step's "
+              "fixation when both optical axes pass this close to its point (deg)", min=0.001),
     )
 
     def on_start(self) -> None:
@@ -144,7 +147,7 @@ class PerceptionNode(Node):
             self._features_after = None
             self.publish_features()
         v = self._vergence
-        if v is not None and v.settled_at is not None and self._pair_since(v.settled_at):
+        if v is not None and v.settled_at is not None and self._pair_fixates(v.point):
             self.vergence_step()
 
     def on_gaze_state(self, msg: m.GazeState) -> None:
@@ -271,9 +274,12 @@ class PerceptionNode(Node):
     def check_vergence_timeout(self) -> None:
         v = self._vergence
         timeout = self.params["disparity_step_timeout_s"]
-        if v is not None and v.settled_at is None and self.now() - v.sent_at > timeout:
-            self._fail("invalid", f"disparity vergence, step {v.steps + 1}: control did not "
-                                  f"fixate {_fmt(v.point)} within {timeout:g} s")
+        if v is None or self.now() - v.sent_at <= timeout:
+            return
+        what = ("control did not fixate" if v.settled_at is None
+                else "no pair of eye images fixating")
+        self._fail("invalid", f"disparity vergence, step {v.steps + 1}: {what} "
+                              f"{_fmt(v.point)} within {timeout:g} s")
 
     def _fail(self, phase: str, reason: str) -> None:
         req = self._vergence.request
@@ -312,6 +318,21 @@ class PerceptionNode(Node):
 
     def _pair_since(self, stamp: float) -> bool:
         return all(e in self.images and self.images[e].header.stamp >= stamp for e in EYES)
+
+    def _pair_fixates(self, point: np.ndarray) -> bool:
+        """Whether both latest eye images were taken with their optical axes on ``point``
+        (a frame's stamp is its publication time, so it cannot tell a frame rendered before
+        the last joint change from one rendered after it; its camera pose can)."""
+        limit = np.radians(self.params["disparity_fixation_tol_deg"])
+        for eye in EYES:
+            if eye not in self.images:
+                return False
+            pose = self.images[eye].camera.pose_matrix()
+            sight = point - pose[:3, 3]
+            cos = float(pose[:3, 2] @ sight) / float(np.linalg.norm(sight))
+            if np.arccos(np.clip(cos, -1.0, 1.0)) > limit:
+                return False
+        return True
 
 
 def _fmt(point: np.ndarray) -> str:
