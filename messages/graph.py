@@ -15,8 +15,10 @@ from .base import Header, Message, Struct, array_field, register
 JOINT_NAMES = ("neck_pan", "neck_tilt", "eye_tilt", "left_eye_pan", "right_eye_pan")
 """The five joints of the head, in the order used by every joint vector."""
 
-PHASES = ("idle", "saccade", "fixating", "fixated", "unreachable", "no_surface", "invalid")
-"""Values of :attr:`GazeState.phase`."""
+PHASES = ("idle", "saccade", "fixating", "fixated", "unreachable", "no_surface", "invalid",
+          "fault")
+"""Values of :attr:`GazeState.phase`. ``fault``: the motor backend reported itself unhealthy
+(``reason`` says why) and control has stopped commanding."""
 
 
 def _header() -> Header:
@@ -128,7 +130,7 @@ class GazeState(Message):
     """The gaze controller's state.
 
     phase: one of :data:`PHASES`. reason: human-readable cause for unreachable / no_surface /
-    invalid. fixation: current fixation point (midpoint of the shortest segment between the
+    invalid / fault. fixation: current fixation point (midpoint of the shortest segment between the
     optical axes; ``None`` when the axes are parallel or diverge). target: the point being
     fixated. eye_error: angle (rad) between each eye's optical axis and the target, keys
     ``left``/``right``. vergence, version, tilt: rad. event: ``""`` or one of

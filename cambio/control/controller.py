@@ -109,7 +109,6 @@ class Controller:
         self._events: list[str] = []
         self._lower = np.array([head.limits[n].lower for n in JOINT_NAMES])
         self._upper = np.array([head.limits[n].upper for n in JOINT_NAMES])
-        self._done = np.radians([self.timing.neck_done_deg] * 2 + [self.timing.eye_done_deg] * 3)
 
     # ---- targets ---------------------------------------------------------------------------
 
@@ -234,6 +233,12 @@ class Controller:
         cap_r = ahead_l + floor
         if goals[RIGHT_PAN] < cap_r:
             goals[RIGHT_PAN] = min(cap_r, max(goals[RIGHT_PAN], q[RIGHT_PAN]))
+
+    @property
+    def _done(self) -> np.ndarray:
+        """Motion-done thresholds per joint (rad)."""
+        t = self.timing
+        return np.radians([t.neck_done_deg] * 2 + [t.eye_done_deg] * 3)
 
     def _within(self, q: np.ndarray, goals: np.ndarray, joints: Sequence[int]) -> bool:
         idx = list(joints)

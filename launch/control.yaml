@@ -1,0 +1,24 @@
+# The control node alone, with its motor backend: targets go straight to /gaze/target.
+#   cambio launch control policy:=human
+#   cambio look --world 1.0 0.2 0.3 --direct
+arguments:
+  - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
+  - {name: head, default: "", description: "head description file ('' = the default head)"}
+  - {name: policy, default: thesis, description: "coordination policy: thesis or human"}
+  - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
+  - {name: dynamixel_config, default: "", description: "Dynamixel configuration ('' = packaged)"}
+  - {name: sim_latency_s, default: 0.0, description: "sim backend: goal latency (s)"}
+  - {name: rate_hz, default: 100.0, description: "control rate (Hz)"}
+
+nodes:
+  - name: control
+    type: control
+    required: true
+    parameters:
+      backend: $(arg backend)
+      head: $(arg head)
+      policy: $(arg policy)
+      port: $(arg port)
+      dynamixel_config: $(arg dynamixel_config)
+      sim_latency_s: $(arg sim_latency_s)
+      rate_hz: $(arg rate_hz)

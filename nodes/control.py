@@ -1,0 +1,138 @@
+"""The control node (thesis' Controle): fixates both eyes on the target it is given.
+
+Subscribes:
+- ``/gaze/target`` (GazeTarget, keep all): the world point to fixate (m, world frame). A new
+  target interrupts the movement in progress, from where the goals are.
+
+Publishes, every control period (``rate_hz``):
+- ``/head/joint_states`` (JointState): the five joints' positions (rad) and velocities (rad/s)
+  as read from the motor backend.
+- ``/gaze/state`` (GazeState): phase, the request being served, the fixation point of the
+  measured eyes (m), the target (m), each eye's angular error (rad), vergence, version and eye
+  tilt (rad). A tick in which an event happens (``saccade_onset``, ``saccade_done``,
+  ``motion_done``) publishes one state per event, with ``event`` set.
+
+The controller itself is :class:`cambio.control.Controller` (policy ``thesis`` or ``human``);
+the motors are the ``sim`` or ``dynamixel`` backend. A refused target (NaN, behind the eyes,
+too near, out of reach) is logged and answered with phase ``invalid``/``unreachable`` and the
+reason; nothing moves toward it. If the backend reports itself unhealthy the node publishes
+phase ``fault`` with the reason and commands nothing more. On shutdown the backend is closed
+(torque off).
+
+Timing parameters (main-sequence slope, neck duration, thresholds...) are those of
+:class:`cambio.control.TimingConfig`; ``cambio param set`` changes them for the next target.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from cambio import messages as m
+from cambio.control import Controller, ControlLoop, GazeStatus, TimingConfig
+from cambio.hardware import BACKENDS, make_backend
+from cambio.kinematics import JOINT_NAMES, HeadDescription
+from cambio.messages import topics
+from cambio.runtime import KeepAll, Node, Param
+
+_TIMING_DOCS = {
+    "saccade_ms_per_deg": "main-sequence slope (ms per degree)",
+    "saccade_base_ms": "main-sequence intercept (ms)",
+    "saccade_peak_velocity_deg_s": "upper bound on saccade peak velocity (deg/s)",
+    "pursuit_threshold_deg": "eye shifts smaller than this are smooth pursuit (deg)",
+    "pursuit_velocity_deg_s": "pursuit peak velocity (deg/s)",
+    "neck_base_s": "neck move duration at zero amplitude (s)",
+    "neck_s_per_deg": "neck move duration per degree of amplitude (s)",
+    "neck_done_deg": "neck motion-done threshold (deg)",
+    "eye_done_deg": "eye motion-done threshold (deg)",
+    "settle_timeout_s": "time allowed to settle after a plan before trying again (s)",
+    "max_tries": "plans per target before it is declared unreachable",
+    "lookahead_s": "how far ahead of now the goals are sampled (s)",
+    "head_delay_s": "human policy: head onset after the eyes' (s)",
+    "head_threshold_deg": "human policy: gaze shift below which the head stays (deg)",
+    "head_slope": "human policy: head share per degree of gaze shift above the threshold",
+    "eye_range_fraction": "human policy: the eyes end within this fraction of their range",
+}
+TIMING_PARAMS = tuple(
+    Param(f.name, int if f.name == "max_tries" else float, f.default, _TIMING_DOCS[f.name],
+          min=1 if f.name == "max_tries" else 0.0)
+    for f in dataclasses.fields(TimingConfig))
+
+
+def gaze_messages(status: GazeStatus) -> list[m.GazeState]:
+    """The /gaze/state messages for one tick: one per event, or one without."""
+    base = dict(
+        phase=status.phase, request_id=status.request_id, reason=status.reason,
+        fixation=None if status.fixation is None else [float(v) for v in status.fixation],
+        target=None if status.target is None else [float(v) for v in status.target],
+        eye_error={k: float(v) for k, v in status.eye_error.items()},
+        vergence=float(status.vergence), version=float(status.version),
+        tilt=float(status.tilt))
+    return [m.GazeState(**base, event=e) for e in status.events or [""]]
+
+
+class ControlNode(Node):
+    """Gaze control over a motor backend (see the module doc)."""
+
+    TYPE = "control"
+    PARAMS = (
+        Param("rate_hz", float, 100.0, "control rate (Hz)", min=1.0, max=2000.0),
+        Param("backend", str, "sim", "motor backend", choices=BACKENDS),
+        Param("head", str, "", "head description YAML ('' = the default head)"),
+        Param("policy", str, "thesis", "eye–neck coordination policy",
+              choices=("thesis", "human")),
+        Param("dynamixel_config", str, "", "Dynamixel servo configuration YAML "
+                                           "('' = the packaged default)"),
+        Param("port", str, "", "Dynamixel serial port ('' = the configuration's)"),
+        Param("sim_latency_s", float, 0.0, "sim backend: delay before a goal takes effect (s)",
+              min=0.0, max=1.0),
+        *TIMING_PARAMS,
+    )
+
+    def on_start(self) -> None:
+        p = self.params
+        self.head = HeadDescription.load(p["head"]) if p["head"] else HeadDescription()
+        options = ({"latency_s": p["sim_latency_s"]} if p["backend"] == "sim"
+                   else {"config_path": p["dynamixel_config"], "port": p["port"]})
+        self.backend = make_backend(p["backend"], self.head, log=self.log, **options)
+        self.backend.open()
+        start = self.backend.read_state().position
+        controller = Controller(self.head, p["policy"], timing=self._timing(), initial=start)
+        self.loop = ControlLoop(self.backend, controller, log=self.log)
+        self.advertise(topics.JOINT_STATES, m.JointState)
+        self.advertise(topics.GAZE_STATE, m.GazeState)
+        self.subscribe(topics.GAZE_TARGET, m.GazeTarget, self.on_target, queue=KeepAll())
+        self.timer(p["rate_hz"], self.tick)
+        self.log.info("control up: %s backend, %s policy, %.0f Hz", p["backend"], p["policy"],
+                      p["rate_hz"])
+
+    def _timing(self) -> TimingConfig:
+        return TimingConfig.from_mapping({f.name: self.params[f.name]
+                                          for f in dataclasses.fields(TimingConfig)})
+
+    def on_target(self, msg: m.GazeTarget) -> None:
+        self.loop.set_target(msg.point, msg.request_id)
+
+    def tick(self) -> None:
+        out = self.loop.step()
+        if out.reading is not None:
+            self.publish(topics.JOINT_STATES, m.JointState(
+                name=list(JOINT_NAMES), position=out.reading.position.tolist(),
+                velocity=out.reading.velocity.tolist()))
+        for msg in gaze_messages(out.status):
+            self.publish(topics.GAZE_STATE, msg)
+
+    def on_param_changed(self, name: str, value: object) -> None:
+        if name in {f.name for f in dataclasses.fields(TimingConfig)}:
+            try:
+                self.loop.controller.timing = self._timing()
+            except ValueError as exc:
+                self.log.error("%s", exc)
+        else:
+            self.log.warning("parameter %s takes effect at the next start", name)
+
+    def on_shutdown(self) -> None:
+        loop = getattr(self, "loop", None)
+        backend = loop.backend if loop is not None else getattr(self, "backend", None)
+        if backend is not None:
+            backend.close()
+            self.log.info("backend closed, torque off")

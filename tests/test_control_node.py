@@ -1,0 +1,64 @@
+"""The control node in real processes: control + sim backend + a target publisher."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cambio import messages as m
+from cambio.kinematics import HeadDescription, eye_errors
+from cambio.messages import topics
+from cambio.runtime import GraphClient
+from nodes.control import gaze_messages
+from tests.support.graph import launched
+
+HEAD = HeadDescription()
+FINAL = {"fixated", "unreachable", "invalid", "fault"}
+
+
+def final_state(client: GraphClient, request_id: int, timeout: float = 10.0) -> m.GazeState:
+    """The state that ends ``request_id``: its motion_done, or a refusal."""
+    return client.wait_for(
+        topics.GAZE_STATE, lambda s: s.request_id == request_id and s.phase in FINAL
+        and (s.phase != "fixated" or s.event == "motion_done"), timeout=timeout)
+
+
+def test_the_graph_reaches_fixation_and_refuses_a_bad_target() -> None:
+    with launched("control", {"policy": "thesis", "sim_latency_s": 0.005}) as graph, \
+            GraphClient(master=graph.master) as client:
+        client.subscribe(topics.GAZE_STATE, m.GazeState)
+        client.subscribe(topics.JOINT_STATES, m.JointState)
+        client.wait_for_subscribers(topics.GAZE_TARGET, timeout=15)
+        target = [1.0, 0.6, 0.3]  # beyond the eyes' reach: neck and eyes
+        client.publish(topics.GAZE_TARGET, m.GazeTarget(point=target, request_id=11))
+        state = final_state(client, 11)
+        assert state.phase == "fixated"
+        assert state.fixation == pytest.approx(target, abs=0.01)
+        assert max(state.eye_error.values()) < math.radians(0.2)
+        client.spin_for(0.1)
+        joints = client.inbox[topics.JOINT_STATES][-1]  # the newest
+        assert joints.name == ["neck_pan", "neck_tilt", "eye_tilt", "left_eye_pan",
+                               "right_eye_pan"]
+        errors = eye_errors(HEAD, np.array(joints.position), np.array(target))
+        assert max(errors.values()) < math.radians(0.2)
+        assert joints.position[0] > math.radians(20)  # the neck turned
+
+        client.publish(topics.GAZE_TARGET, m.GazeTarget(point=[-1.0, 0.0, 0.0], request_id=12))
+        refused = final_state(client, 12)
+        assert refused.phase == "invalid" and "behind the eyes' plane" in refused.reason
+        graph.wait_for_output(r"request 12: invalid", timeout=5)
+    assert "backend closed, torque off" in graph.output()
+
+
+def test_gaze_messages_publish_one_state_per_event() -> None:
+    from cambio.control import GazeStatus
+
+    status = GazeStatus(phase="fixated", request_id=3, fixation=np.array([1.0, 0, 0.1]),
+                        target=np.array([1.0, 0, 0.1]), eye_error={"left": 0.0, "right": 0.0},
+                        events=["saccade_done", "motion_done"])
+    msgs = gaze_messages(status)
+    assert [x.event for x in msgs] == ["saccade_done", "motion_done"]
+    assert all(x.request_id == 3 and x.fixation == [1.0, 0.0, 0.1] for x in msgs)
+    assert [x.event for x in gaze_messages(GazeStatus(phase="idle"))] == [""]
