@@ -10,7 +10,9 @@ import pytest
 import yaml
 
 from cambio import messages as m
-from cambio.camera import project
+from cambio.camera import pick, project
+from cambio.kinematics import JOINT_NAMES, HeadDescription
+from cambio.kinematics.inverse import solve_eyes
 from cambio.messages import topics
 from cambio.runtime import GraphClient
 from cambio.vision.features import LAYOUT
@@ -18,6 +20,7 @@ from tests.support.graph import launched
 
 BALL = {"name": "ball", "shape": "sphere", "radius": 0.08, "position": [1.0, 0.1, 0.05],
         "color": [0.9, 0.2, 0.1]}
+FOCAL = 128.0 / np.tan(np.radians(30.0))  # eye cameras: 256 pixels over 60°
 BOX = {"name": "crate", "shape": "box", "size": [0.2, 0.2, 0.2], "position": [1.6, -0.4, 0.0]}
 
 
@@ -100,3 +103,60 @@ def test_fovea_and_features_are_published(zbuffer_graph):
     features = c.wait_for(topics.FEATURES, timeout=5)
     assert features.layout == list(LAYOUT) and features.vector.shape == (96,)
     assert np.all(np.isfinite(features.vector))
+
+
+TEXTURED = [1.0, 0.03, 0.12, 0.25, 1]  # a sphere in front of the left eye: centre, radius, seed
+PIXEL = [140.5, 120.5]
+
+
+def _disparity_nodes(with_control: bool) -> list[dict]:
+    nodes = [
+        {"name": "eyes", "type": "tests.support.textured_eyes:TexturedEyes", "required": True,
+         "parameters": {"spheres": [TEXTURED]}},
+        {"name": "perception", "type": "perception", "required": True,
+         "parameters": {"vergence_source": "disparity", "features_rate_hz": 0.0,
+                        "depth_max_age_s": 2.0}},
+    ]
+    if with_control:
+        nodes.append({"name": "control", "type": "control", "required": True})
+    return nodes
+
+
+def _zbuffer_tolerance(point: np.ndarray, depth: m.Depth) -> float:
+    """A quarter pixel of disparity at the point's distance, for the default head."""
+    distance = np.linalg.norm(point - depth.camera.pose_matrix()[:3, 3])
+    return 0.25 * distance**2 / (FOCAL * 0.065)
+
+
+def test_disparity_mode_steps_until_the_disparity_is_zero(tmp_path: Path):
+    """Textured eyes (ray-cast, following the joints) + perception in ``disparity`` mode; the
+    test plays an ideal controller: it puts the eyes exactly on each target and reports it
+    fixated. Intermediate steps go out with request id 0, the converged target with the
+    request's id, on the point the Z-buffer gives for the pixel; the fixation brings the
+    features (whose rate is 0)."""
+    head = HeadDescription()
+    with launched(_launch_file(tmp_path, _disparity_nodes(False))) as graph, \
+            GraphClient(master=graph.master) as c:
+        for topic, kind in ((topics.GAZE_TARGET, m.GazeTarget), (topics.FEATURES, m.Features)):
+            c.subscribe(topic, kind)
+        depth = c.wait_for(topics.depth_topic("left"), timeout=30)
+        c.wait_for_subscribers(topics.ATTENTION_REQUEST, timeout=10)
+        c.wait_for_subscribers(topics.JOINT_STATES, timeout=10)
+        _request(c, 11, kind="pixel", camera="left", pixel=PIXEL)
+        steps = []
+        while len(steps) < 10:
+            target = c.wait_for(topics.GAZE_TARGET, timeout=10)
+            steps.append(target)
+            q = solve_eyes(head, np.array(target.point), 0.0, 0.0).joints(0.0, 0.0)
+            c.publish(topics.JOINT_STATES, m.JointState(
+                name=list(JOINT_NAMES), position=[float(x) for x in q], velocity=[0.0] * 5))
+            c.publish(topics.GAZE_STATE, m.GazeState(phase="fixated", request_id=target.request_id,
+                                                     target=target.point, event="motion_done"))
+            if target.request_id == 11:
+                break
+        assert [s.source for s in steps[:-1]] == ["disparity_step"] * (len(steps) - 1)
+        assert all(s.request_id == 0 for s in steps[:-1]) and steps[-1].source == "disparity"
+        assert 2 <= len(steps) <= 5
+        zpoint = pick(*PIXEL, depth.depth, depth.camera)
+        assert np.linalg.norm(np.array(steps[-1].point) - zpoint) < _zbuffer_tolerance(zpoint, depth)
+        assert c.wait_for(topics.FEATURES, timeout=10).vector.shape == (96,)
