@@ -95,7 +95,7 @@ class Servo:
         self.mem[item.address:item.address + item.size] = \
             ct.to_unsigned(value, item.size).to_bytes(item.size, "little")
 
-    def _set(self, name: str, value: int) -> None:
+    def set_item(self, name: str, value: int) -> None:
         self._store(self.model.item(name), value)
 
     @property
@@ -154,7 +154,7 @@ class Servo:
             if value and self.alert:
                 return  # after a shutdown error torque stays off until REBOOT
             if value and not self.torque:
-                self._set("goal_position", int(round(self.position)))
+                self.set_item("goal_position", int(round(self.position)))
             self.torque_history.append(value)
         if item.name == "goal_position":
             self.goal_count += 1
@@ -172,15 +172,15 @@ class Servo:
         for item in self.model.items.values():
             self._store(item, eeprom[item.name] if item.eeprom else item.default)
         self.velocity = self.accel = 0.0
-        self._set("goal_position", int(round(self.position)))
+        self.set_item("goal_position", int(round(self.position)))
         self._update_present()
         self.offline_until = now + REBOOT_TIME_S
         self.reboots += 1
 
     def overload(self) -> None:
-        self._set("hardware_error_status", self.get("hardware_error_status") | _OVERLOAD_BIT)
+        self.set_item("hardware_error_status", self.get("hardware_error_status") | _OVERLOAD_BIT)
         if self.get("shutdown") & _OVERLOAD_BIT:
-            self._set("torque_enable", 0)
+            self.set_item("torque_enable", 0)
             self.torque_history.append(0)
             self.velocity = 0.0
 
@@ -229,14 +229,14 @@ class Servo:
     def _update_present(self) -> None:
         goal = self.get("goal_position")
         moving = self.torque and (abs(goal - self.position) >= 0.5 or self.velocity != 0.0)
-        self._set("present_position", int(round(self.position)))
-        self._set("present_velocity", int(round(self.velocity / _TICKS_PER_UNIT_VEL)))
+        self.set_item("present_position", int(round(self.position)))
+        self.set_item("present_velocity", int(round(self.velocity / _TICKS_PER_UNIT_VEL)))
         load = 0 if not self.torque else int(max(-1000, min(1000, 8 + self.accel * 2e-3)))
-        self._set("present_current" if self.model.load_unit == "current_A" else "present_load",
+        self.set_item("present_current" if self.model.load_unit == "current_A" else "present_load",
                   load)
-        self._set("moving", int(moving))
-        self._set("moving_status", 0 if moving else 1)  # bit 0: in position
-        self._set("realtime_tick", int(self.stamp * 1000) % 32768)
+        self.set_item("moving", int(moving))
+        self.set_item("moving_status", 0 if moving else 1)  # bit 0: in position
+        self.set_item("realtime_tick", int(self.stamp * 1000) % 32768)
 
     def status_error(self, error: int = 0) -> int:
         return error | (p.ALERT if self.alert else 0)
@@ -332,7 +332,7 @@ class Bus:
     def poke(self, dxl_id: int, name: str, value: int) -> None:
         """Set an item directly, bypassing the access rules (a servo configured earlier)."""
         with self._lock:
-            self.servos[dxl_id]._set(name, value)
+            self.servos[dxl_id].set_item(name, value)
 
     def inject_garbage(self, n: int = 16) -> None:
         self._send(self._garbage(n))
