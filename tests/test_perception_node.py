@@ -160,3 +160,23 @@ def test_disparity_mode_steps_until_the_disparity_is_zero(tmp_path: Path):
         zpoint = pick(*PIXEL, depth.depth, depth.camera)
         assert np.linalg.norm(np.array(steps[-1].point) - zpoint) < _zbuffer_tolerance(zpoint, depth)
         assert c.wait_for(topics.FEATURES, timeout=10).vector.shape == (96,)
+
+
+def test_disparity_mode_with_the_control_node(tmp_path: Path):
+    """The same with the real control node (sim backend): the converged target is the
+    Z-buffer's point within a quarter pixel of disparity, and control fixates it."""
+    with launched(_launch_file(tmp_path, _disparity_nodes(True))) as graph, \
+            GraphClient(master=graph.master) as c:
+        c.subscribe(topics.GAZE_TARGET, m.GazeTarget)
+        c.subscribe(topics.GAZE_STATE, m.GazeState)
+        depth = c.wait_for(topics.depth_topic("left"), timeout=30)
+        c.wait_for_subscribers(topics.ATTENTION_REQUEST, timeout=10)
+        c.wait_for_subscribers(topics.GAZE_TARGET, timeout=10)
+        _request(c, 12, kind="pixel", camera="left", pixel=PIXEL)
+        final = c.wait_for(topics.GAZE_TARGET, lambda x: x.request_id == 12, timeout=40)
+        assert final.source == "disparity"
+        zpoint = pick(*PIXEL, depth.depth, depth.camera)
+        assert np.linalg.norm(np.array(final.point) - zpoint) < _zbuffer_tolerance(zpoint, depth)
+        state = c.wait_for(topics.GAZE_STATE,
+                           lambda x: x.request_id == 12 and x.phase == "fixated", timeout=10)
+        assert max(state.eye_error.values()) < np.radians(0.2)
