@@ -33,7 +33,8 @@ from cambio.runtime import GraphClient, KeepAll, Registry
 
 def _stats(ms: list[float]) -> str:
     a = np.asarray(ms)
-    return f"median {np.median(a):6.2f} ms  p99 {np.percentile(a, 99):6.2f} ms"
+    return (f"median {np.median(a):6.2f} ms  p99 {np.percentile(a, 99):6.2f} ms  "
+            f"min {a.min():6.2f} ms")
 
 
 def in_process(size: int, frames: int) -> None:
@@ -109,7 +110,8 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=300, help="in-process stereo frames")
     parser.add_argument("--seconds", type=float, default=5.0, help="across-process duration")
     args = parser.parse_args()
-    print(f"default scene, {os.cpu_count()} CPUs")
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"default scene, {os.cpu_count()} CPUs, load average {load}")
     for size in args.sizes:
         in_process(size, args.frames)
         across_processes(size, args.seconds)
