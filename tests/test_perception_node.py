@@ -20,6 +20,7 @@ from tests.support.graph import launched
 
 BALL = {"name": "ball", "shape": "sphere", "radius": 0.08, "position": [1.0, 0.1, 0.05],
         "color": [0.9, 0.2, 0.1]}
+LAUNCH = Path(__file__).resolve().parents[1] / "launch"
 FOCAL = 128.0 / np.tan(np.radians(30.0))  # eye cameras: 256 pixels over 60°
 BOX = {"name": "crate", "shape": "box", "size": [0.2, 0.2, 0.2], "position": [1.6, -0.4, 0.0]}
 
@@ -40,12 +41,12 @@ def _request(c: GraphClient, request_id: int, **fields) -> None:
 def zbuffer_graph(tmp_path: Path):
     scene = tmp_path / "scene.yaml"
     scene.write_text(yaml.safe_dump({"objects": [BALL, BOX]}))
-    launch = _launch_file(tmp_path, [
-        {"name": "environment", "type": "environment", "required": True,
-         "parameters": {"scene": str(scene), "rate_hz": 10, "overview_rate_hz": 2}},
-        {"name": "perception", "type": "perception", "required": True,
-         "parameters": {"features_rate_hz": 2.0}},
-    ])
+    launch = tmp_path / "graph.yaml"
+    launch.write_text(yaml.safe_dump({"include": [
+        {"file": str(LAUNCH / "environment.yaml"),
+         "arguments": {"scene": str(scene), "rate_hz": 10, "overview_rate_hz": 2}},
+        {"file": str(LAUNCH / "perception.yaml"), "arguments": {"features_rate_hz": 2.0}},
+    ]}))
     with launched(launch) as graph, GraphClient(master=graph.master) as client:
         yield client
 

@@ -1,0 +1,16 @@
+# The perception node alone: fovea, features and attention targets from the environment's
+# frames. Usually included by a whole graph; on its own next to `cambio launch environment`:
+#   cambio launch perception vergence_source:=disparity
+arguments:
+  - {name: vergence_source, default: zbuffer, description: "target depth from the Z-buffer (zbuffer) or from stereo disparity (disparity)"}
+  - {name: depth_max_age_s, default: 0.5, description: "oldest depth/image frame a request may use (s)"}
+  - {name: features_rate_hz, default: 2.0, description: "fovea + features rate between fixations (Hz); 0 = at fixations only"}
+
+nodes:
+  - name: perception
+    type: perception
+    required: true
+    parameters:
+      vergence_source: $(arg vergence_source)
+      depth_max_age_s: $(arg depth_max_age_s)
+      features_rate_hz: $(arg features_rate_hz)
