@@ -53,11 +53,10 @@ def eq_kernel(order: int, direction: str, x: np.ndarray, y: np.ndarray) -> np.nd
     """Eq. 5.3–5.5 evaluated at offsets ``x`` (columns) and ``y`` (rows), broadcast."""
     if direction not in ("x", "y"):
         raise ValueError(f"direction must be 'x' or 'y', got {direction!r}")
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
     d = x if direction == "x" else y
     if order == 0:
-        return LAMBDA * np.exp(A * d**2) + 0.0 * (x + y)
+        return LAMBDA * np.exp(A * d**2)
     envelope = 2.0 * A * LAMBDA * np.exp(A * (x**2 + y**2))
     if order == 1:
         return envelope * d
