@@ -220,6 +220,9 @@ class PerceptionNode(Node):
         else:
             centre = np.asarray(find_object(self.scene, req.object).position, dtype=float)
             origin = self._fresh_image(reference).camera.pose_matrix()[:3, 3]
+            if np.linalg.norm(centre - origin) < 1e-6:
+                raise TargetError("invalid", f"object {req.object!r} is centred on the "
+                                             f"{reference} eye")
             direction = (centre - origin) / np.linalg.norm(centre - origin)
         depth = self.params["disparity_initial_depth_m"]
         if self.fixation is not None and float((self.fixation - origin) @ direction) > 0.05:
