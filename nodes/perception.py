@@ -63,6 +63,8 @@ from cambio.vision.target import (
 )
 
 EYES = ("left", "right")
+TICK_HZ = 50.0
+"""Rate of the node's housekeeping tick (features rate, disparity timeouts)."""
 SAME_POINT_M = 1e-6
 """Two target points closer than this (m) are the same target."""
 
@@ -130,9 +132,8 @@ class PerceptionNode(Node):
         self.subscribe(topics.GAZE_STATE, m.GazeState, self.on_gaze_state, queue=KeepAll())
         self.subscribe(topics.ATTENTION_REQUEST, m.AttentionRequest, self.on_request,
                        queue=KeepAll())
-        if self.params["features_rate_hz"] > 0:
-            self.timer(self.params["features_rate_hz"], self.publish_features)
-        self.timer(10.0, self.check_vergence_timeout)
+        self._last_features = 0.0
+        self.timer(TICK_HZ, self.tick)
 
     # --- inputs ----------------------------------------------------------------------------
 
@@ -273,6 +274,15 @@ class PerceptionNode(Node):
                                   f"(level {d.level}) after {v.steps} steps")
         else:
             self._send_step()
+
+    def tick(self) -> None:
+        """Features at ``features_rate_hz`` (read each tick, so ``cambio param set`` takes
+        effect at once) and the disparity steps' timeout."""
+        rate = self.params["features_rate_hz"]
+        if rate > 0 and self.now() - self._last_features >= 1.0 / rate:
+            self._last_features = self.now()
+            self.publish_features()
+        self.check_vergence_timeout()
 
     def check_vergence_timeout(self) -> None:
         v = self._vergence
