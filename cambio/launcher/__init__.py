@@ -12,8 +12,9 @@ from .description import (
     launch_arguments,
     load_launch,
 )
+from .executor import Executor
 
 __all__ = [
-    "Argument", "LaunchDescription", "LaunchError", "NodeDescription", "Problem", "Respawn",
+    "Argument", "Executor", "LaunchDescription", "LaunchError", "NodeDescription", "Problem", "Respawn",
     "find_launch_file", "launch_arguments", "load_launch",
 ]
