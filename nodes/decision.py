@@ -3,8 +3,8 @@
 Modes (parameter ``mode``):
 
 - ``idle``: asks for nothing; the head looks where users send it (``cambio look``).
-- ``scan``: looks at each object of the scene in turn (names from ``/env/scene``, in order),
-  forever.
+- ``scan``: looks at each object of the scene in turn (names from ``/env/scene``, in order,
+  leaving out planes: floors and walls are not things to look at), forever.
 - ``sequence``: looks at the objects named in ``sequence`` in turn, forever.
 
 After a request, the node waits for its answer on ``/gaze/state`` (fixated, unreachable,
@@ -50,7 +50,7 @@ class DecisionNode(Node):
         self.timer(self.params["rate_hz"], self.tick)
 
     def on_scene(self, msg: m.Scene) -> None:
-        self.scene_objects = [o.name for o in msg.objects]
+        self.scene_objects = [o.name for o in msg.objects if o.shape != "plane"]
 
     def on_state(self, msg: m.GazeState) -> None:
         if self.waiting_since is None or msg.request_id != self.request_id:

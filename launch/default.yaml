@@ -1,0 +1,33 @@
+# The whole graph: the simulated head in its default scene, headless.
+#   cambio launch default                         # sim motors, the head scans the scene's objects
+#   cambio launch default decision_mode:=idle     # then: cambio look --object red_ball
+#   cambio launch default backend:=dynamixel port:=/dev/ttyUSB0
+arguments:
+  - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
+  - {name: scene, default: "", description: "scene file ('' = the default scene)"}
+  - {name: head, default: "", description: "head description file ('' = the default head)"}
+  - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis or human"}
+  - {name: vergence_source, default: zbuffer, description: "target depth from the Z-buffer (zbuffer) or stereo disparity (disparity)"}
+  - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
+  - {name: dynamixel_config, default: "", description: "Dynamixel configuration ('' = packaged)"}
+  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn) or sequence"}
+  - {name: rate_hz, default: 30.0, description: "eye-camera render rate (Hz)"}
+
+include:
+  - file: environment.yaml
+    arguments: {scene: $(arg scene), head: $(arg head), rate_hz: $(arg rate_hz)}
+  - file: perception.yaml
+    arguments: {vergence_source: $(arg vergence_source)}
+  - file: control.yaml
+    arguments:
+      backend: $(arg backend)
+      head: $(arg head)
+      policy: $(arg policy)
+      port: $(arg port)
+      dynamixel_config: $(arg dynamixel_config)
+
+nodes:
+  - name: decision
+    type: decision
+    parameters: {mode: $(arg decision_mode)}
+    respawn: {delay_s: 1.0, max_retries: 3}
