@@ -36,7 +36,7 @@ def test_ctrl_c_or_sigterm_ends_every_node_in_order(signum: int) -> None:
     out = graph.output()
     for name in ("counter", "camera", "listener"):
         assert f"[{name}] " in out  # node lines are forwarded with their prefix
-        assert f"[launch] {name} exited with status 0" in out
+        assert f"[launch] {name} exited with status 0" in out, out
 
 
 def test_a_node_that_ignores_sigint_is_killed_after_the_timeout(tmp_path: Path) -> None:
