@@ -76,6 +76,7 @@ class Subscriber:
     def __init__(self, ctx: zmq.Context):
         self.socket = ctx.socket(zmq.SUB)
         self.socket.setsockopt(zmq.RCVHWM, HWM)
+        self.socket.setsockopt(zmq.RECONNECT_IVL_MAX, 2000)
         self.socket.setsockopt(zmq.LINGER, 0)
         self.connected: set[str] = set()
 
@@ -86,12 +87,16 @@ class Subscriber:
         self.socket.setsockopt(zmq.UNSUBSCRIBE, topic_frame(topic))
 
     def connect_to(self, endpoints: set[str]) -> None:
-        """Connect to exactly these publisher endpoints (disconnecting gone ones)."""
-        for ep in self.connected - endpoints:
-            self.socket.disconnect(ep)
+        """Connect to every one of these publisher endpoints not connected yet.
+
+        Departed publishers are never disconnected: libzmq 4.3 can abort (``!_more`` in
+        fq.cpp) when a pipe is torn down by ``disconnect`` while that peer's multipart messages
+        are arriving. A dead endpoint costs only reconnect attempts, backed off to
+        RECONNECT_IVL_MAX.
+        """
         for ep in endpoints - self.connected:
             self.socket.connect(ep)
-        self.connected = set(endpoints)
+        self.connected |= endpoints
 
     def drain(self, limit: int = 10_000) -> list[list[zmq.Frame]]:
         """Every message waiting now (up to ``limit``), without blocking."""
