@@ -191,3 +191,21 @@ def test_bad_parameter_on_the_command_line_is_refused(graph: HandGraph) -> None:
     proc = graph.run("demo_counter", "counter", "rate_hz:=fast")
     assert proc.wait(15) == 2
     assert "parameter 'rate_hz': expected a number" in proc.stdout.read()
+
+
+def test_a_node_whose_registry_is_gone_shuts_itself_down() -> None:
+    """If the launcher dies (SIGKILL), its nodes must not live on as orphans."""
+    graph = HandGraph()
+    try:
+        env = dict(os.environ, CAMBIO_MASTER=graph.master, CAMBIO_ORPHAN_TIMEOUT="2")
+        proc = subprocess.Popen([sys.executable, "-m", "cambio.runtime.run", "--type",
+                                 "demo_counter", "--name", "orphan"], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        graph.procs["orphan"] = proc
+        with GraphClient(master=graph.master) as c:
+            c.wait_for("/demo/count", timeout=15)
+        graph.registry.stop()
+        assert proc.wait(15) == 1
+        assert "has been silent" in proc.stdout.read()
+    finally:
+        graph.close()

@@ -31,6 +31,8 @@ from .registry import EVENTS_TOPIC
 MALFORMED_LOG_INTERVAL_S = 5.0
 MAX_DISPATCH_PER_PASS = 1000
 MAX_POLL_S = 0.1
+ORPHAN_TIMEOUT_S = float(os.environ.get("CAMBIO_ORPHAN_TIMEOUT", "10"))
+"""A node whose registry has been silent this long (its launcher is gone) shuts down."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -224,6 +226,7 @@ class Node:
             self._poller.register(sock, zmq.POLLIN)
         reply = self._register(timeout_s=float(os.environ.get("CAMBIO_MASTER_TIMEOUT", "10")))
         self._events.connect(reply["events"])
+        self._last_event = time.monotonic()
         self._connect_peers(reply["nodes"])
         self.on_start()
         self._started = True
@@ -258,6 +261,10 @@ class Node:
         ready = dict(self._poller.poll(int(timeout_s * 1000)))
         if self._events in ready:
             self._read_events()
+        elif time.monotonic() - self._last_event > ORPHAN_TIMEOUT_S:
+            self.log.error("the graph registry at %s has been silent for %.0f s (launcher gone?): "
+                           "shutting down", self.master, ORPHAN_TIMEOUT_S)
+            self.request_shutdown(1)
         if self._control.socket in ready:
             self._control.serve_pending(self._handle_control)
         if self._publisher.socket in ready:
@@ -295,6 +302,7 @@ class Node:
 
     def _read_events(self) -> None:
         table = None
+        self._last_event = time.monotonic()
         while self._events.poll(0):
             frames = self._events.recv_multipart()
             if len(frames) == 2:

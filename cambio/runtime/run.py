@@ -53,6 +53,9 @@ def run_node(args: argparse.Namespace) -> int:
     except (NodeTypeError, ParamError, ValueError) as exc:
         log.error("cannot start node %s: %s", args.name or args.type, exc)
         return 2
+    except KeyboardInterrupt:  # the graph shut down while this node was still importing
+        log.info("node %s interrupted before it started", args.name or args.type)
+        return 0
     return node.run()
 
 
