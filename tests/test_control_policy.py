@@ -20,8 +20,8 @@ EYE_HEIGHT = HEAD.tilt_axis_offset[2]
 EXPERIMENT_1 = (
     (0.8, 0.10, EYE_HEIGHT),
     (0.8, 0.50, EYE_HEIGHT),
-    (0.8, -0.40, -0.30),
-    (0.8, -0.40, 0.35),
+    (1.0, -0.40, -0.30),
+    (0.6, -0.24, 0.35),
 )
 
 

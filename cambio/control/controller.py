@@ -143,20 +143,22 @@ class Controller:
     def _start(self, motion: _Motion) -> None:
         self._motion = motion
         self.phase = "fixating"
+        motion.vergence_floor = self._vergence_floor(motion.plan, self.command)
         self._begin_stage(motion, self.command)
+
+    @staticmethod
+    def _vergence_floor(plan: Plan, start: np.ndarray) -> float | None:
+        """Half the smallest vergence the movement passes through (rad), when the eyes start
+        converged; None when they do not (nothing to keep yet)."""
+        poses = [start, plan.goal] + [t.goal for s in plan.stages for t in s.tracks]
+        vergences = [q[RIGHT_PAN] - q[LEFT_PAN] for q in poses]
+        return 0.5 * min(vergences) if min(vergences) > 0 else None
 
     def _begin_stage(self, motion: _Motion, start: np.ndarray) -> None:
         motion.stage_t0 = self.t
         motion.stage_start = start.copy()
         motion.started, motion.finished = set(), set()
-        motion.vergence_floor = None
-        if motion.stage < len(motion.plan.stages):
-            goal = motion.plan.stages[motion.stage].tracks[0].goal
-            v0 = start[RIGHT_PAN] - start[LEFT_PAN]
-            v1 = goal[RIGHT_PAN] - goal[LEFT_PAN]
-            if v0 > 0 and v1 > 0:
-                motion.vergence_floor = 0.5 * min(v0, v1)
-        else:
+        if motion.stage >= len(motion.plan.stages):
             motion.plan_end = self.t
 
     # ---- the tick --------------------------------------------------------------------------
@@ -220,19 +222,28 @@ class Controller:
 
     def _guard_vergence(self, motion: _Motion, goals: np.ndarray, q: np.ndarray,
                         v: np.ndarray) -> None:
-        """The dominant-eye rule (module doc)."""
+        """The dominant-eye rule (module doc): an eye's goal may not open the vergence past
+        the floor against the farthest its partner may still go: where the partner was last
+        commanded (commands in flight still arrive), or where its momentum carries it within
+        the lookahead plus its braking distance."""
         floor = motion.vergence_floor
         if floor is None:
             return
         h = self.timing.lookahead_s
-        ahead_l = q[LEFT_PAN] + v[LEFT_PAN] * h
-        ahead_r = q[RIGHT_PAN] + v[RIGHT_PAN] * h
-        cap_l = ahead_r - floor
+        lowest_r = min(self.command[RIGHT_PAN], self._reach(q, v, RIGHT_PAN, h, -1.0))
+        highest_l = max(self.command[LEFT_PAN], self._reach(q, v, LEFT_PAN, h, 1.0))
+        cap_l = lowest_r - floor
         if goals[LEFT_PAN] > cap_l:
             goals[LEFT_PAN] = max(cap_l, min(goals[LEFT_PAN], q[LEFT_PAN]))
-        cap_r = ahead_l + floor
+        cap_r = highest_l + floor
         if goals[RIGHT_PAN] < cap_r:
             goals[RIGHT_PAN] = min(cap_r, max(goals[RIGHT_PAN], q[RIGHT_PAN]))
+
+    def _reach(self, q: np.ndarray, v: np.ndarray, j: int, h: float, direction: float) -> float:
+        """How far joint ``j`` may get in ``direction`` (±1) on its present velocity."""
+        speed = max(0.0, direction * v[j])
+        brake = speed * speed / (2.0 * self.head.limits[JOINT_NAMES[j]].max_acceleration)
+        return q[j] + v[j] * h + direction * brake
 
     @property
     def _done(self) -> np.ndarray:
@@ -272,8 +283,9 @@ class Controller:
     def _settle(self, motion: _Motion, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         goals = self._vor(q, v) if any(s.vor for s in motion.plan.stages) else motion.plan.goal
         goals = goals.copy()
+        self._guard_vergence(motion, goals, q, v)
         errors = eye_errors(self.head, q, self.target, self.base)
-        tolerance = math.radians(self.timing.eye_done_deg) * 2.0
+        tolerance = math.radians(self.timing.eye_done_deg)
         if self._within(q, goals, range(5)) and max(errors.values()) <= tolerance:
             self._motion = None
             self.phase = "fixated"

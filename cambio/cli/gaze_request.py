@@ -1,0 +1,168 @@
+"""Gaze requests from the command line: target specs, the messages that carry them, the wait
+for their outcome, and the image-centre offsets that say how well a fixation landed.
+
+Shared by ``cambio look`` and ``cambio scenario``. A request goes to perception on
+``/attention/request`` (an AttentionRequest it resolves into a ``/gaze/target``), or, for a
+graph without perception, a world point goes straight to control on ``/gaze/target``
+("direct"). Its outcome is the first ``/gaze/state`` that carries its request id and a final
+phase.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import random
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from cambio import messages as m
+from cambio.camera import camera_info, project, to_optical
+from cambio.kinematics import EYES, HeadDescription, eye_errors, eye_poses, optical_pose
+from cambio.messages import topics
+from cambio.runtime import GraphClient
+
+FINAL_PHASES = frozenset({"fixated", "unreachable", "no_surface", "invalid", "fault"})
+CAMERAS = ("left", "right", "overview")
+DEFAULT_EYE_CAMERA = {"width": 256, "height": 256, "fov_deg": 60.0}  # DESIGN §9
+
+
+class TargetError(ValueError):
+    """A target spec that cannot be sent (names what is wrong)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TargetSpec:
+    """One place to look: ``kind`` is ``world`` (``world`` [x, y, z] m), ``pixel`` (``pixel``
+    [u, v] of ``camera``) or ``object`` (a scene object's name)."""
+
+    kind: str
+    world: tuple[float, float, float] | None = None
+    pixel: tuple[float, float] | None = None
+    camera: str = ""
+    object: str = ""
+
+    def describe(self) -> str:
+        if self.kind == "world":
+            return "world [" + ", ".join(f"{v:g}" for v in self.world) + "]"
+        if self.kind == "pixel":
+            return f"pixel ({self.pixel[0]:g}, {self.pixel[1]:g}) of {self.camera}"
+        return f"object {self.object!r}"
+
+
+def _numbers(value: Any, n: int, what: str) -> tuple[float, ...]:
+    if not isinstance(value, list | tuple) or len(value) != n:
+        raise TargetError(f"{what} needs {n} numbers, got {value!r}")
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise TargetError(f"{what} needs {n} numbers, got {value!r}") from None
+    if not all(math.isfinite(v) for v in out):
+        raise TargetError(f"{what} has non-finite numbers: {value!r}")
+    return out
+
+
+def parse_target(data: Mapping[str, Any], where: str = "target",
+                 extra: frozenset[str] = frozenset()) -> TargetSpec:
+    """A target from a mapping with one of ``world``, ``pixel`` (+ ``camera``), ``object``;
+    keys in ``extra`` are allowed and ignored here."""
+    if not isinstance(data, Mapping):
+        raise TargetError(f"{where}: expected a mapping such as {{world: [1, 0, 0.1]}}, "
+                          f"got {data!r}")
+    kinds = [k for k in ("world", "pixel", "object") if k in data]
+    if len(kinds) != 1:
+        raise TargetError(f"{where}: give exactly one of world, pixel or object (got "
+                          f"{', '.join(kinds) or 'none'})")
+    allowed = {kinds[0], *extra} | ({"camera"} if kinds[0] == "pixel" else set())
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise TargetError(f"{where}: unknown key {unknown[0]!r} (allowed: {sorted(allowed)})")
+    kind = kinds[0]
+    if kind == "world":
+        return TargetSpec("world", world=_numbers(data["world"], 3, f"{where}: world"))
+    if kind == "pixel":
+        camera = data.get("camera", "")
+        if camera not in CAMERAS:
+            raise TargetError(f"{where}: camera must be one of {list(CAMERAS)}, got {camera!r}")
+        return TargetSpec("pixel", pixel=_numbers(data["pixel"], 2, f"{where}: pixel"),
+                          camera=camera)
+    name = data["object"]
+    if not isinstance(name, str) or not name:
+        raise TargetError(f"{where}: object must be a non-empty name, got {name!r}")
+    return TargetSpec("object", object=name)
+
+
+def new_request_id() -> int:
+    """A request id unlikely to collide with another client's."""
+    return random.randrange(1, 2**31)
+
+
+def request_message(spec: TargetSpec, request_id: int, direct: bool
+                    ) -> tuple[str, m.Message]:
+    """(topic, message) that asks for ``spec``. ``direct`` sends a world point to control."""
+    if direct:
+        if spec.kind != "world":
+            raise TargetError(f"{spec.describe()} needs perception to resolve it; only world "
+                              "targets go straight to control")
+        return topics.GAZE_TARGET, m.GazeTarget(point=list(spec.world), request_id=request_id,
+                                                source="direct")
+    return topics.ATTENTION_REQUEST, m.AttentionRequest(
+        kind=spec.kind, request_id=request_id, camera=spec.camera,
+        pixel=None if spec.pixel is None else list(spec.pixel),
+        world=None if spec.world is None else list(spec.world), object=spec.object)
+
+
+def wait_until_ready(client: GraphClient, direct: bool, timeout: float) -> None:
+    """Block until the graph can take a request: someone subscribes to where it goes, and
+    control's state reaches us (so its answer will too). Raises TimeoutError saying which."""
+    topic = topics.GAZE_TARGET if direct else topics.ATTENTION_REQUEST
+    try:
+        client.wait_for_subscribers(topic, timeout=timeout)
+    except TimeoutError:
+        hint = ("is control running?" if direct else
+                "is perception running? for a graph of control alone use --direct")
+        raise TimeoutError(f"no node subscribes to {topic} within {timeout:g} s: {hint}") from None
+    client.wait_for(topics.GAZE_STATE, timeout=timeout, msg_type=m.GazeState)
+
+
+def wait_outcome(client: GraphClient, request_id: int, timeout: float) -> m.GazeState | None:
+    """The final /gaze/state for ``request_id``, or None when none came in ``timeout`` s."""
+    try:
+        return client.wait_for(topics.GAZE_STATE, lambda s: s.request_id == request_id
+                               and s.phase in FINAL_PHASES, timeout=timeout,
+                               msg_type=m.GazeState)
+    except TimeoutError:
+        return None
+
+
+def eye_camera(eye: str, head: HeadDescription, joints: np.ndarray,
+               intrinsics: m.CameraInfo | None) -> m.CameraInfo:
+    """The eye's camera at ``joints`` (pose by forward kinematics), with the intrinsics the
+    environment published, or the default eye camera's."""
+    pose = optical_pose(eye_poses(head, joints)[eye])
+    if intrinsics is None:
+        d = DEFAULT_EYE_CAMERA
+        return camera_info(eye, d["width"], d["height"], d["fov_deg"], pose)
+    return dataclasses.replace(intrinsics, name=eye, pose=[float(x) for x in pose.reshape(-1)])
+
+
+def center_offsets(head: HeadDescription, joints: np.ndarray, target: np.ndarray,
+                   intrinsics: Mapping[str, m.CameraInfo | None]) -> dict[str, float | None]:
+    """Per eye: distance (pixels) of the target's projection from the image centre; None
+    when the target is behind that eye."""
+    out: dict[str, float | None] = {}
+    for eye in EYES:
+        cam = eye_camera(eye, head, joints, intrinsics.get(eye))
+        if to_optical(target, cam)[2] <= 0:
+            out[eye] = None
+            continue
+        u, v = project(target, cam)
+        out[eye] = float(math.hypot(u - cam.width / 2.0, v - cam.height / 2.0))
+    return out
+
+
+def eye_errors_deg(head: HeadDescription, joints: np.ndarray, target: np.ndarray
+                   ) -> dict[str, float]:
+    return {e: math.degrees(a) for e, a in eye_errors(head, joints, target).items()}

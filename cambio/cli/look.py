@@ -1,0 +1,107 @@
+"""``cambio look``: ask a running graph to look somewhere and report how it went.
+
+    cambio look --world 1.0 0.2 0.1          # a world point (m; x forward, y left, z up)
+    cambio look --pixel 128 96 --camera left # a pixel of a camera's image
+    cambio look --object red_ball            # a scene object, by name
+
+The request goes to perception (``/attention/request``), which resolves it into a gaze target
+for control; with ``--direct`` a world point goes straight to control (``/gaze/target``), for
+a graph without perception. The answer is control's (or perception's) ``/gaze/state`` for the
+request. Exit status: 0 fixated; 1 unreachable, invalid, no_surface or fault; 3 no answer in
+time (or no graph).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+
+from cambio import messages as m
+from cambio.runtime import GraphClient
+
+from .gaze_request import (
+    CAMERAS,
+    TargetError,
+    TargetSpec,
+    new_request_id,
+    request_message,
+    wait_outcome,
+    wait_until_ready,
+)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "look", help="make a running graph look at a point, pixel or object",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--world", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                       help="world point (m)")
+    where.add_argument("--pixel", nargs=2, type=float, metavar=("U", "V"),
+                       help="pixel of --camera's image (u right, v down, (0, 0) top left)")
+    where.add_argument("--object", metavar="NAME", help="scene object to look at")
+    parser.add_argument("--camera", choices=CAMERAS, help="camera of --pixel")
+    parser.add_argument("--direct", action="store_true",
+                        help="send a world point straight to control (graph without perception)")
+    parser.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                        help="how long to wait for the outcome (default %(default)s s)")
+    parser.add_argument("--master", help="registry endpoint (default $CAMBIO_MASTER)")
+    parser.add_argument("--json", action="store_true", help="print the final state as JSON")
+    parser.set_defaults(func=run, parser=parser)
+
+
+def _spec(args: argparse.Namespace) -> TargetSpec:
+    if args.pixel is not None:
+        if args.camera is None:
+            args.parser.error("--pixel needs --camera")
+        return TargetSpec("pixel", pixel=tuple(args.pixel), camera=args.camera)
+    if args.camera is not None:
+        args.parser.error("--camera goes with --pixel")
+    if args.world is not None:
+        if not all(math.isfinite(v) for v in args.world):
+            args.parser.error(f"--world needs finite numbers, got {args.world}")
+        return TargetSpec("world", world=tuple(args.world))
+    return TargetSpec("object", object=args.object)
+
+
+def describe(state: m.GazeState, elapsed: float) -> str:
+    if state.phase != "fixated":
+        return f"{state.phase}: {state.reason}"
+    errors = state.eye_error
+    where = "[" + ", ".join(f"{v:.3f}" for v in state.fixation) + "]" if state.fixation else "?"
+    return (f"fixated at {where} m in {elapsed:.3f} s (eye errors left "
+            f"{math.degrees(errors.get('left', math.nan)):.3f}°, right "
+            f"{math.degrees(errors.get('right', math.nan)):.3f}°; vergence "
+            f"{math.degrees(state.vergence):.2f}°)")
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = _spec(args)
+    rid = new_request_id()
+    try:
+        topic, msg = request_message(spec, rid, args.direct)
+    except TargetError as exc:
+        args.parser.error(str(exc))
+    try:
+        with GraphClient(master=args.master) as client:
+            wait_until_ready(client, args.direct, min(args.timeout, 5.0))
+            start = time.monotonic()
+            client.publish(topic, msg)
+            state = wait_outcome(client, rid, args.timeout)
+    except (TimeoutError, ConnectionError) as exc:
+        print(f"cambio look: {exc}", file=sys.stderr)
+        return 3
+    if state is None:
+        print(f"cambio look: no answer to {spec.describe()} within {args.timeout:g} s",
+              file=sys.stderr)
+        return 3
+    elapsed = time.monotonic() - start
+    if args.json:
+        print(json.dumps(dataclasses.asdict(state)))
+    else:
+        print(f"{spec.describe()}: {describe(state, elapsed)}")
+    return 0 if state.phase == "fixated" else 1

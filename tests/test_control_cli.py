@@ -1,0 +1,113 @@
+"""``cambio look`` against a running graph and ``cambio scenario`` end to end (real processes)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from cambio.cli.scenario import ScenarioError, load_scenario
+from tests.support.graph import REPO_ROOT, launched
+
+SCENARIOS = REPO_ROOT / "launch" / "scenarios"
+
+
+def cambio(*args: str, master: str | None = None, timeout: float = 60.0
+           ) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    if master is not None:
+        env["CAMBIO_MASTER"] = master
+    return subprocess.run([sys.executable, "-m", "cambio.cli.main", *args], env=env, text=True,
+                          capture_output=True, timeout=timeout, cwd=REPO_ROOT)
+
+
+def test_look_reports_fixation_and_refusals_with_exit_codes() -> None:
+    with launched("control") as graph:
+        ok = cambio("look", "--world", "1.0", "0.2", "0.3", "--direct", master=graph.master)
+        assert ok.returncode == 0, ok.stderr
+        assert ok.stdout.startswith("world [1, 0.2, 0.3]: fixated at [1.000, 0.200, 0.300] m")
+        bad = cambio("look", "--world", "-1", "0", "0", "--direct", "--json", master=graph.master)
+        assert bad.returncode == 1
+        state = json.loads(bad.stdout)
+        assert state["phase"] == "invalid" and "behind the eyes' plane" in state["reason"]
+        far = cambio("look", "--world", "0.3", "0", "3", "--direct", master=graph.master)
+        assert far.returncode == 1 and far.stdout.startswith("world [0.3, 0, 3]: unreachable:")
+        nobody = cambio("look", "--object", "ball", "--timeout", "1", master=graph.master)
+        assert nobody.returncode == 3 and "no node subscribes to /attention/request" in \
+            nobody.stderr
+
+
+def test_look_usage_errors() -> None:
+    out = cambio("look", "--pixel", "1", "2")
+    assert out.returncode == 2 and "--pixel needs --camera" in out.stderr
+    out = cambio("look", "--object", "ball", "--direct", "--timeout", "1")
+    assert out.returncode == 2 and "needs perception" in out.stderr
+
+
+def test_experiment_1_scenario_moves_the_joints_the_thesis_says(tmp_path: Path) -> None:
+    out_file = tmp_path / "exp1.json"
+    run = cambio("scenario", str(SCENARIOS / "experiment1.yaml"), "--json", str(out_file),
+                 "--launch", "control", "--direct", timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr
+    results = json.loads(out_file.read_text())["results"]
+    assert [r["status"] for r in results] == ["fixated"] * 4
+    moved = [set(r["moved"]) for r in results]
+    eyes = {"left_eye_pan", "right_eye_pan"}
+    assert moved[0] == eyes
+    assert moved[1] == {"neck_pan"} | eyes
+    assert {"neck_pan", "neck_tilt"} | eyes <= moved[2]
+    assert "neck_tilt" in moved[3] and "neck_pan" not in moved[3]
+    for r in results:
+        assert max(r["eye_error_deg"].values()) < 0.1
+        assert max(r["center_offset_px"].values()) < 0.5  # 0.1° ≈ 0.4 px at 60° / 256 px
+        assert 0 < r["settle_time_s"] < 2.0
+        assert set(r["joints"]) == {"neck_pan", "neck_tilt", "eye_tilt", "left_eye_pan",
+                                    "right_eye_pan"}
+
+
+def test_scenario_reports_refusals_timeouts_and_unmet_expectations(tmp_path: Path) -> None:
+    scenario = tmp_path / "bad.yaml"
+    scenario.write_text(yaml.safe_dump({"timeout_s": 3, "policy": "human", "targets": [
+        {"world": [-1.0, 0.0, 0.0], "expect": "invalid"},
+        {"world": [0.3, 0.0, 3.0], "expect": "unreachable"},
+        {"world": [1.0, 0.9, 0.1], "timeout_s": 0.05, "expect": "timeout"},
+        {"world": [1.0, 0.1, 0.1], "expect": "unreachable"},
+    ]}))
+    out_file = tmp_path / "bad.json"
+    run = cambio("scenario", str(scenario), "--json", str(out_file), "--launch", "control",
+                 "--direct", timeout=120)
+    assert run.returncode == 1 and "targets [4] did not end as expected" in run.stderr
+    results = json.loads(out_file.read_text())["results"]
+    assert [r["status"] for r in results] == ["invalid", "unreachable", "timeout", "fixated"]
+    assert [r["as_expected"] for r in results] == [True, True, True, False]
+    assert results[0]["moved"] == [] and results[1]["moved"] == []
+    assert "beyond reach" in results[1]["reason"]
+    assert results[2]["settle_time_s"] is None and results[2]["target_world"] == [1.0, 0.9, 0.1]
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    ("targets: []", "'targets' must be a non-empty list"),
+    ("targets: [{world: [1, 0]}]", "targets[0]: world needs 3 numbers"),
+    ("targets: [{pixel: [1, 2], camera: top}]", "camera must be one of"),
+    ("targets: [{world: [1, 0, 0], object: ball}]", "exactly one of world, pixel or object"),
+    ("targets: [{world: [1, 0, 0], expect: done}]", "expect must be one of"),
+    ("backend: dynamixel\ntargets: [{world: [1, 0, 0]}]", "needs a port"),
+    ("speed: 3\ntargets: [{world: [1, 0, 0]}]", "unknown key 'speed'"),
+    ("timeout_s: -1\ntargets: [{world: [1, 0, 0]}]", "timeout_s must be > 0"),
+])
+def test_bad_scenario_files_name_the_problem(tmp_path: Path, content: str, message: str) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text(content)
+    with pytest.raises(ScenarioError, match=message.replace("[", r"\[").replace("]", r"\]")
+                       .replace("(", r"\(").replace(")", r"\)")):
+        load_scenario(path)
+
+
+def test_shipped_scenarios_load() -> None:
+    for path in sorted(SCENARIOS.glob("*.yaml")):
+        assert load_scenario(path).targets
