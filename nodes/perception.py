@@ -13,7 +13,9 @@ Publishes:
 - ``/gaze/target`` (GazeTarget): the world point (m) a request resolves to.
 - ``/gaze/state`` (GazeState) with phase ``no_surface`` or ``invalid`` and the reason, for a
   request that resolves to nothing (background, outside the image, stale or missing depth,
-  unknown object...); nothing is sent to control then.
+  unknown object...); nothing is sent to control then. A request whose depth image, image or
+  scene has not arrived yet (or is too old) waits up to ``request_wait_s`` for it first, so a
+  request made while the graph starts is answered once the environment is up.
 - ``/perception/fovea`` (Fovea: 2×4×32×32 grey levels) and ``/perception/features``
   (Features: 96 values, layout in the message): for the first eye-image pair after each
   fixation, and at ``features_rate_hz`` in between.
@@ -98,6 +100,8 @@ class PerceptionNode(Node):
               "a request may use (s)", min=0.0),
         Param("features_rate_hz", float, 2.0, "rate of fovea + features between fixations "
               "(Hz); 0 = at fixations only", min=0.0),
+        Param("request_wait_s", float, 2.0, "how long a request waits for a depth image, "
+              "image or scene not received yet (or too old) before it is refused (s)", min=0.0),
         Param("object_cameras", list, ["left", "right", "overview"],
               "cameras tried in turn to find an object's visible surface"),
         Param("disparity_initial_depth_m", float, 1.0, "first depth guess along the ray when "
@@ -120,6 +124,7 @@ class PerceptionNode(Node):
         self._features_after: float | None = None
         self._published_pair: tuple[int, int] = (-1, -1)
         self._vergence: _Vergence | None = None
+        self._waiting: tuple[m.AttentionRequest, float] | None = None
         for topic, kind in ((topics.GAZE_TARGET, m.GazeTarget), (topics.GAZE_STATE, m.GazeState),
                             (topics.FOVEA, m.Fovea), (topics.FEATURES, m.Features)):
             self.advertise(topic, kind)
@@ -169,7 +174,14 @@ class PerceptionNode(Node):
                                   f"{_fmt(v.point)}: {msg.reason}")
 
     def on_request(self, req: m.AttentionRequest) -> None:
-        self._vergence = None  # a new request replaces one in progress
+        self._vergence = None  # a new request replaces one in progress (or waiting)
+        self._waiting = (req, self.now())
+        self._serve_waiting()
+
+    def _serve_waiting(self) -> None:
+        """Serve the waiting request; keep it waiting while an input it needs is missing or
+        stale, for at most ``request_wait_s`` after it arrived."""
+        req, arrived = self._waiting
         try:
             if self.params["vergence_source"] == "disparity" and req.kind in ("pixel", "object"):
                 self._start_vergence(req)
@@ -177,7 +189,10 @@ class PerceptionNode(Node):
                 source = "world" if req.kind == "world" else "zbuffer"
                 self._send_target(req, self._resolve(req), source)
         except TargetError as exc:
+            if exc.missing_input and self.now() - arrived < self.params["request_wait_s"]:
+                return
             self._answer_failure(req, exc.phase, exc.reason)
+        self._waiting = None
 
     # --- Z-buffer path ---------------------------------------------------------------------
 
@@ -234,11 +249,11 @@ class PerceptionNode(Node):
     def _fresh_image(self, camera: str) -> m.Image:
         image = self.images.get(camera)
         if image is None:
-            raise TargetError("invalid", f"no image from camera {camera!r} yet")
+            raise TargetError("invalid", f"no image from camera {camera!r} yet", True)
         age = self.now() - image.header.stamp
         if age > self.params["depth_max_age_s"]:
             raise TargetError("invalid", f"the image of camera {camera!r} is {age:.2f} s old "
-                                         f"(limit {self.params['depth_max_age_s']:g} s)")
+                                         f"(limit {self.params['depth_max_age_s']:g} s)", True)
         return image
 
     def _send_step(self) -> None:
@@ -276,8 +291,10 @@ class PerceptionNode(Node):
             self._send_step()
 
     def tick(self) -> None:
-        """Features at ``features_rate_hz`` (read each tick, so ``cambio param set`` takes
-        effect at once) and the disparity steps' timeout."""
+        """A request waiting for inputs, features at ``features_rate_hz`` (read each tick, so
+        ``cambio param set`` takes effect at once) and the disparity steps' timeout."""
+        if self._waiting is not None:
+            self._serve_waiting()
         rate = self.params["features_rate_hz"]
         if rate > 0 and self.now() - self._last_features >= 1.0 / rate:
             self._last_features = self.now()

@@ -3,6 +3,8 @@ targets or reasoned refusals, and the fovea and features are published."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +18,7 @@ from cambio.kinematics.inverse import solve_eyes
 from cambio.messages import topics
 from cambio.runtime import GraphClient
 from cambio.vision.features import LAYOUT
-from tests.support.graph import launched
+from tests.support.graph import graph_env, launched
 
 BALL = {"name": "ball", "shape": "sphere", "radius": 0.08, "position": [1.0, 0.1, 0.05],
         "color": [0.9, 0.2, 0.1]}
@@ -181,3 +183,27 @@ def test_disparity_mode_with_the_control_node(tmp_path: Path):
         state = c.wait_for(topics.GAZE_STATE,
                            lambda x: x.request_id == 12 and x.phase == "fixated", timeout=10)
         assert max(state.eye_error.values()) < np.radians(0.2)
+
+
+@pytest.mark.parametrize("source", ["zbuffer", "disparity"])
+def test_cambio_look_pixel_and_object_against_the_default_graph(tmp_path: Path, source: str):
+    """``cambio look --pixel/--object`` on the whole default graph (environment, perception,
+    control, decision idle), for both vergence sources."""
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(yaml.safe_dump({"objects": [BALL, BOX]}))
+    args = {"scene": scene, "decision_mode": "idle", "vergence_source": source}
+    with launched(LAUNCH / "default.yaml", args) as graph:
+        def look(*argv: str) -> subprocess.CompletedProcess:
+            return subprocess.run([sys.executable, "-m", "cambio.cli.main", "look", *argv],
+                                  env=graph_env(graph.master), capture_output=True, text=True,
+                                  timeout=60)
+
+        ball = look("--object", "ball", "--timeout", "20")
+        assert ball.returncode == 0, ball.stdout + ball.stderr + graph.output()
+        assert "fixated at" in ball.stdout
+        crate = look("--pixel", "128", "128", "--camera", "left")  # where the head now looks
+        assert crate.returncode == 0 and "fixated at" in crate.stdout
+        background = look("--pixel", "3", "3", "--camera", "left")
+        assert background.returncode == 1 and "no_surface" in background.stdout
+        unknown = look("--object", "unicorn")
+        assert unknown.returncode == 1 and "unknown object 'unicorn'" in unknown.stdout

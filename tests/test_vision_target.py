@@ -72,6 +72,8 @@ def test_bad_pixel_requests_are_invalid_with_the_reason(world, camera, pixel, no
     with pytest.raises(tg.TargetError, match=reason) as err:
         tg.resolve_pixel(camera, pixel, depths, now, 0.5)
     assert err.value.phase == "invalid"
+    # only a missing or old depth image may come right by waiting
+    assert err.value.missing_input == (reason.startswith("no depth") or reason.endswith("old"))
 
 
 def test_world_point_passes_through_and_nan_is_invalid():
@@ -114,8 +116,9 @@ def test_bad_object_requests(world):
     with pytest.raises(tg.TargetError, match="unknown object 'nope'.*ball, crate, hidden") as e:
         tg.resolve_object("nope", scene, depths, ["left"], NOW, 0.5)
     assert e.value.phase == "invalid"
-    with pytest.raises(tg.TargetError, match="no scene"):
+    with pytest.raises(tg.TargetError, match="no scene") as e:
         tg.resolve_object("ball", None, depths, ["left"], NOW, 0.5)
+    assert e.value.missing_input
     with pytest.raises(tg.TargetError, match="s old") as e:
         tg.resolve_object("ball", scene, depths, ["left"], NOW + 5, 0.5)
     assert e.value.phase == "invalid"

@@ -37,11 +37,14 @@ AVATAR_RADIUS = 0.15
 
 
 class TargetError(ValueError):
-    """A request that resolves to no world point; ``phase`` is ``no_surface`` or ``invalid``."""
+    """A request that resolves to no world point; ``phase`` is ``no_surface`` or ``invalid``.
+    ``missing_input``: the cause is an input not received yet or too old (a depth image, the
+    scene), so the same request may succeed once it arrives."""
 
-    def __init__(self, phase: str, reason: str):
+    def __init__(self, phase: str, reason: str, missing_input: bool = False):
         self.phase = phase
         self.reason = reason
+        self.missing_input = missing_input
         super().__init__(reason)
 
 
@@ -50,11 +53,11 @@ def fresh_depth(depths: Mapping[str, m.Depth], camera: str, now: float,
     """The latest depth image of ``camera``, if there is one not older than ``max_age_s``."""
     depth = depths.get(camera)
     if depth is None:
-        raise TargetError("invalid", f"no depth image from camera {camera!r} yet")
+        raise TargetError("invalid", f"no depth image from camera {camera!r} yet", True)
     age = now - depth.header.stamp
     if age > max_age_s:
         raise TargetError("invalid", f"the depth image of camera {camera!r} is {age:.2f} s old "
-                                     f"(limit {max_age_s:g} s)")
+                                     f"(limit {max_age_s:g} s)", True)
     return depth
 
 
@@ -100,7 +103,7 @@ def bounding_radius(obj: m.SceneObject) -> float:
 def find_object(scene: m.Scene | None, name: str) -> m.SceneObject:
     """The scene object called ``name``."""
     if scene is None:
-        raise TargetError("invalid", "no scene from the environment yet (/env/scene)")
+        raise TargetError("invalid", "no scene from the environment yet (/env/scene)", True)
     for obj in scene.objects:
         if obj.name == name:
             return obj
@@ -173,5 +176,7 @@ def resolve_object(name: str, scene: m.Scene | None, depths: Mapping[str, m.Dept
         if point is not None:
             return point, camera
         problems.append(f"not visible from camera {camera!r}")
-    phase = "no_surface" if looked else "invalid"
-    raise TargetError(phase, f"object {name!r}: " + "; ".join(problems))
+    reason = f"object {name!r}: " + "; ".join(problems)
+    if looked:
+        raise TargetError("no_surface", reason)
+    raise TargetError("invalid", reason, missing_input=True)
