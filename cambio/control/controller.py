@@ -81,6 +81,7 @@ class _Motion:
     started: set = dataclasses.field(default_factory=set)
     finished: set = dataclasses.field(default_factory=set)
     plan_end: float | None = None
+    waiting: bool = False  # set between ticks: its clock starts at the tick that takes it
 
 
 class Controller:
@@ -126,7 +127,7 @@ class Controller:
         self.target = checked
         self.reason = ""
         self.moved = plan.moved
-        self._start(_Motion(plan))
+        self._start(_Motion(plan, waiting=True))
         return None
 
     def stop(self, phase: str, reason: str) -> None:
@@ -173,6 +174,9 @@ class Controller:
         self.t += dt
         self._events = []
         if self._motion is not None:
+            if self._motion.waiting:
+                self._motion.waiting = False
+                self._begin_stage(self._motion, self.command)
             self.command = self._advance(self._motion, q, v)
         self.command = np.clip(self.command, self._lower, self._upper)
         return TickOutput(self.command.copy(), self._status(q))
