@@ -1,0 +1,24 @@
+# The whole graph on the Dynamixel head (docs/dynamixel.md): the default graph with the servo
+# backend. Without hardware, run the emulator first and pass its tty:
+#   cambio launch dynamixel port:=/dev/ttyUSB0
+#   cambio dynamixel-emulator --link /tmp/ttyDXL &   cambio launch dynamixel port:=/tmp/ttyDXL
+arguments:
+  - {name: port, default: "", description: "serial port of the bus ('' = the configuration's, /dev/ttyUSB0 in the packaged one)"}
+  - {name: dynamixel_config, default: "", description: "servo configuration YAML ('' = launch/heads/dynamixel_head.yaml)"}
+  - {name: scene, default: "", description: "scene file ('' = the default scene)"}
+  - {name: head, default: "", description: "head description file ('' = the default head)"}
+  - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis or human"}
+  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn) or sequence"}
+  - {name: rate_hz, default: 30.0, description: "eye-camera render rate (Hz)"}
+
+include:
+  - file: default.yaml
+    arguments:
+      backend: dynamixel
+      port: $(arg port)
+      dynamixel_config: $(arg dynamixel_config)
+      scene: $(arg scene)
+      head: $(arg head)
+      policy: $(arg policy)
+      decision_mode: $(arg decision_mode)
+      rate_hz: $(arg rate_hz)
