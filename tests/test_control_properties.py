@@ -34,12 +34,12 @@ def check_run(rig: Rig, sequence) -> None:
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(sequences, st.sampled_from([0.0, 0.004, 0.02]))
+@given(sequences, st.sampled_from([0.0, 0.004, 0.02, 0.05]))
 def test_thesis_policy_keeps_limits_and_vergence(sequence, latency_s: float) -> None:
     check_run(Rig(policy="thesis", latency_s=latency_s, step_s=0.002), sequence)
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(sequences, st.sampled_from([0.0, 0.02]))
+@given(sequences, st.sampled_from([0.0, 0.02, 0.05]))
 def test_human_policy_keeps_limits_and_vergence(sequence, latency_s: float) -> None:
     check_run(Rig(policy="human", latency_s=latency_s, step_s=0.002), sequence)
