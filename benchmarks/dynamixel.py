@@ -81,6 +81,7 @@ def measure(baud: int, wire: bool, seconds: float) -> dict[str, float]:
     return {"median_ms": np.median(cycle), "p99_ms": np.percentile(cycle, 99),
             "max_ms": cycle.max(), "rate_hz": 1e3 / np.median(cycle),
             "paced_hz": 1e3 / periods.mean(), "jitter_ms": periods.std(),
+            "late_p50_ms": np.median(np.abs(periods - 1e3 / TARGET_HZ)),
             "late_p99_ms": np.percentile(np.abs(periods - 1e3 / TARGET_HZ), 99),
             "faults": faults}
 
@@ -114,14 +115,15 @@ def main() -> None:
     logging.basicConfig(level=logging.ERROR)
     print("## Emulated bus (5 servos, dynamixel-sdk on a pty)\n")
     print("| baud | wire time | cycle median | p99 | max | free rate | paced at 200 Hz | "
-          "period jitter (std) | p99 lateness | faults |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "period std | period error median | p99 | faults |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for baud in (1_000_000, 4_000_000):
         for wire in (False, True):
             r = measure(baud, wire, args.seconds)
             print(f"| {baud / 1e6:g} Mbps | {'yes' if wire else 'no'} | {r['median_ms']:.2f} ms | "
                   f"{r['p99_ms']:.2f} ms | {r['max_ms']:.2f} ms | {r['rate_hz']:.0f} Hz | "
-                  f"{r['paced_hz']:.1f} Hz | {r['jitter_ms']:.3f} ms | {r['late_p99_ms']:.2f} ms | "
+                  f"{r['paced_hz']:.1f} Hz | {r['jitter_ms']:.2f} ms | {r['late_p50_ms']:.3f} ms | "
+                  f"{r['late_p99_ms']:.2f} ms | "
                   f"{r['faults']} |")
     b = wire_bytes()
     print(f"\n## Real bus budget per cycle\n\nbytes: sync write {b['sync_write']}, sync read "
