@@ -111,3 +111,24 @@ def test_bad_scenario_files_name_the_problem(tmp_path: Path, content: str, messa
 def test_shipped_scenarios_load() -> None:
     for path in sorted(SCENARIOS.glob("*.yaml")):
         assert load_scenario(path).targets
+
+
+def test_experiment_2_scenario_on_the_whole_graph(tmp_path: Path) -> None:
+    """Objects resolved by perception from the scene and the depth image, fixated by control."""
+    out_file = tmp_path / "exp2.json"
+    run = cambio("scenario", str(SCENARIOS / "experiment2.yaml"), "--json", str(out_file),
+                 timeout=180)
+    assert run.returncode == 0, run.stdout + run.stderr
+    results = json.loads(out_file.read_text())["results"]
+    assert [r["status"] for r in results] == ["fixated"] * 3
+    assert "neck_pan" not in results[0]["moved"]
+    assert {"neck_pan", "left_eye_pan", "right_eye_pan"} <= set(results[1]["moved"])
+    assert {"neck_pan", "left_eye_pan", "right_eye_pan"} <= set(results[2]["moved"])
+    # the Z-buffer point lies on each ball's surface, seen from the eyes
+    centres = {"central_ball": ([1.3, 0.0, 0.0], 0.06), "near_left_ball": ([0.55, 0.5, -0.2], 0.04),
+               "far_right_ball": ([2.6, -2.4, 0.6], 0.12)}
+    for r in results:
+        centre, radius = centres[r["target"]["object"]]
+        distance = sum((a - b) ** 2 for a, b in zip(r["target_world"], centre, strict=True)) ** 0.5
+        assert abs(distance - radius) < 0.01
+        assert max(r["center_offset_px"].values()) < 0.5

@@ -169,9 +169,10 @@ def _check_scene(scene: Any, where: str) -> None:
 
 def launch_assignments(scenario: Scenario, launch_file: str, scene_path: str | None
                        ) -> list[str]:
-    """``name:=value`` for the launch arguments the scenario sets. An argument the launch file
-    does not declare is an error, except ``backend`` left at ``sim`` and the scene and
-    vergence source, which a graph without environment or perception has no use for."""
+    """``name:=value`` for the launch arguments the scenario sets (and ``decision_mode:=idle``
+    where the graph has a decision node: the scenario decides where to look). An argument the
+    launch file does not declare is an error, except ``backend`` left at ``sim`` and the scene
+    and vergence source, which a graph without environment or perception has no use for."""
     try:
         declared = {a.name for a in launch_arguments(launch_file)}
     except LaunchError as exc:
@@ -179,7 +180,7 @@ def launch_assignments(scenario: Scenario, launch_file: str, scene_path: str | N
     values = dict(scenario.settings)
     if scene_path is not None:
         values["scene"] = scene_path
-    out = []
+    out = ["decision_mode:=idle"] if "decision_mode" in declared else []  # we drive attention
     for name, value in values.items():
         if name not in declared:
             if name == "backend" and value == "sim":
