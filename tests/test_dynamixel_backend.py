@@ -231,6 +231,15 @@ def test_a_port_left_busy_by_an_interrupted_transaction_is_recovered(emulator):
     assert emulator.torque_off_everywhere()
 
 
+def test_a_lost_port_is_the_safe_state_not_an_exception(emulator):
+    with backend(emulator.port) as be:
+        run_cycles(be, np.zeros(5), 0.05)
+        emulator.stop()  # as if the adapter were unplugged
+        run_cycles(be, np.zeros(5), 0.05)
+        health = be.health()
+        assert not health.ok and f"serial port {emulator.port} lost" in health.message
+
+
 def test_torque_is_off_after_an_exception_in_the_control_loop(emulator):
     with pytest.raises(RuntimeError, match="planner bug"), backend(emulator.port) as be:
         be.write_goals(np.zeros(5))

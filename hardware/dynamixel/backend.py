@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import atexit
 import collections
+import contextlib
 import importlib.resources
 import logging
 import os
@@ -40,6 +41,7 @@ from . import control_table as ct
 from . import protocol as p
 
 _COMM_OK = sdk.COMM_SUCCESS
+_PORT_ERRORS = (OSError, termios.error, serial.SerialException)
 _RETRYABLE_STATUS = {p.StatusError.CRC}
 _DRAIN_S = 0.002  # after a failed transaction: let late bytes arrive, then drop them
 _SETTLE_S = 0.05  # after a write whose reply we do not wait for
@@ -125,9 +127,29 @@ class DynamixelBackend(Backend):
                 self.log.warning("ignoring goals: %s", self._health.message or "port closed")
                 self._warned_ignoring = True
             return
-        self._send_goal_ticks(self.limits.to_ticks(positions))
+        try:
+            self._send_goal_ticks(self.limits.to_ticks(positions))
+        except _PORT_ERRORS as exc:
+            self._port_lost(exc)
 
     def _read_state(self) -> JointReading:
+        try:
+            return self._read_state_unguarded()
+        except _PORT_ERRORS as exc:
+            self._port_lost(exc)
+            return self._last
+
+    def _port_lost(self, exc: BaseException) -> None:
+        """The adapter went away (unplugged, emulator stopped): nothing more can be sent."""
+        if self._health.ok:
+            reason = f"serial port {self.config.port} lost: {exc}"
+            self._health = BackendHealth(ok=False, message=reason)
+            self.log.error("safe state: %s; torque cannot be turned off from here", reason)
+        port, self._port = self._port, None
+        with contextlib.suppress(*_PORT_ERRORS):
+            port.closePort()
+
+    def _read_state_unguarded(self) -> JointReading:
         if self._port is None:
             return self._last
         now = time.monotonic()
@@ -385,7 +407,7 @@ class DynamixelBackend(Backend):
                     self._write(servo, "torque_enable", 0)
                 except HardwareError as exc:
                     self.log.error("torque off not confirmed: %s", exc)
-        except (OSError, termios.error, serial.SerialException) as exc:
+        except _PORT_ERRORS as exc:
             self.log.error("torque off failed, the port is gone: %s", exc)
 
     def _torque_off_at_exit(self) -> None:
