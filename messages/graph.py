@@ -113,8 +113,10 @@ class GazeTarget(Message):
     """A resolved world point to fixate (metres, world frame), with the request it answers.
 
     source: where the point came from: ``zbuffer`` (a depth image), ``world`` (given by the
-    request), ``disparity`` (stereo disparity, converged) or ``disparity_step`` (an
-    intermediate guess of the disparity baseline, sent with ``request_id`` 0)."""
+    request), ``disparity`` (stereo disparity, converged), or an intermediate target sent
+    with ``request_id`` 0: ``disparity_step`` (a depth guess of the disparity baseline) or
+    ``orient_step`` (the centre of an object out of view, looked at before its surface is
+    found)."""
 
     SCHEMA = "cambio/GazeTarget"
     header: Header = field(default_factory=_header)

@@ -23,25 +23,29 @@ Publishes:
 ``vergence_source`` picks where a target's depth comes from:
 
 - ``zbuffer`` (the thesis): from the depth image, in one step (:mod:`cambio.vision.target`).
+  An object that no camera sees is looked at first: the node sends its centre (from the
+  scene) as an intermediate target, waits until control has fixated it and the eyes' depth
+  images are taken from there, then resolves the object's visible surface.
 - ``disparity`` (the baseline): from the eye images alone. A pixel request gives a ray (from
   its camera's pose); an object request gives the ray from the reference eye through the
   object's centre (scene data is used for the direction only); a world request passes
-  through. The node then verges along the ray: it publishes a GazeTarget at a guessed depth
-  (the current fixation's distance along the ray, else ``disparity_initial_depth_m``) with
-  ``request_id`` 0 and source ``disparity_step``, waits until control reports that point
-  fixated, measures the disparity between the two foveas in the first eye images whose
-  optical axes both pass within ``disparity_fixation_tol_deg`` of that point (coarse to
-  fine NCC, :mod:`cambio.vision.disparity`), corrects the depth and repeats until the
-  disparity is zero within ``disparity_tolerance_px`` (pixels of the finest fovea level that
-  matched; the surface point the reference eye's line of sight meets, triangulated from the
-  disparity, is projected on the request's ray, so for an overview pixel the guess converges
-  where that ray meets the surface). Only then does it publish the target with the request's
-  id and source
-  ``disparity``, so that whoever waits on that id sees the converged fixation. The reference
-  eye is the right one for a right-eye pixel, the left one otherwise. No texture, no
-  correlation, control refusing a step, a step not fixated (or no images taken there) within
-  ``disparity_step_timeout_s`` of sending it, or no convergence in ``disparity_max_steps``
-  ends the request with a ``no_surface``/``invalid`` state and the reason.
+  through. The node then verges along the ray: it sends a target at a guessed depth (the
+  current fixation's distance along the ray, else ``disparity_initial_depth_m``), waits until
+  control has fixated it and eye images are taken from there, measures the disparity between
+  the two foveas (coarse-to-fine NCC, :mod:`cambio.vision.disparity`), corrects the depth and
+  repeats until the disparity is zero within ``disparity_tolerance_px`` (pixels of the finest
+  fovea level that matched). Each correction triangulates the surface point that the
+  reference eye's line of sight meets and projects it on the request's ray, so for an
+  overview pixel the guess converges where that ray meets the surface. The reference eye is
+  the right one for a right-eye pixel, the left one otherwise.
+
+Intermediate targets go out with ``request_id`` 0 and source ``orient_step`` or
+``disparity_step``; only the final one carries the request's id, so whoever waits on that id
+sees the final fixation. A step counts as done when control reports it ``fixated`` and both
+eyes' latest frames have their optical axes within ``step_fixation_tol_deg`` of its point.
+Control refusing a step, a step not done within ``step_timeout_s``, no texture or no
+correlation, or no convergence in ``disparity_max_steps`` ends the request with a
+``no_surface``/``invalid`` state and the reason.
 """
 
 from __future__ import annotations
@@ -72,21 +76,29 @@ SAME_POINT_M = 1e-6
 
 
 @dataclasses.dataclass
-class _Vergence:
-    """A request being resolved by disparity vergence along a ray (world frame, m)."""
+class _Pending:
+    """A request answered after intermediate fixations (world frame, m): ``kind`` is
+    ``disparity`` (verging along the ray ``origin`` + depth·``direction``) or ``orient``
+    (turning toward an object out of view, at ``point``, before finding its surface)."""
 
     request: m.AttentionRequest
-    origin: np.ndarray
-    direction: np.ndarray
-    reference: str
-    depth: float
+    kind: str
+    point: np.ndarray
+    origin: np.ndarray | None = None
+    direction: np.ndarray | None = None
+    reference: str = "left"
     sent_at: float = 0.0
     settled_at: float | None = None
     steps: int = 0
 
+    def at_depth(self, depth: float) -> None:
+        self.point = self.origin + depth * self.direction
+
     @property
-    def point(self) -> np.ndarray:
-        return self.origin + self.depth * self.direction
+    def what(self) -> str:
+        if self.kind == "orient":
+            return f"turning toward object {self.request.object!r}"
+        return f"disparity vergence, step {self.steps + 1}"
 
 
 class PerceptionNode(Node):
@@ -109,9 +121,10 @@ class PerceptionNode(Node):
         Param("disparity_tolerance_px", float, 0.5, "disparity counted as zero (pixels of the "
               "finest fovea level matched)", min=0.01),
         Param("disparity_max_steps", int, 8, "vergence steps before giving up", min=1),
-        Param("disparity_step_timeout_s", float, 3.0, "wait for control to fixate one step "
-              "and for eye images taken there (s)", min=0.1),
-        Param("disparity_fixation_tol_deg", float, 0.25, "eye images count as taken at a step's "
+        Param("step_timeout_s", float, 3.0, "wait for control to fixate an intermediate step "
+              "(disparity, or turning toward an object out of view) and for eye frames taken "
+              "there (s)", min=0.1),
+        Param("step_fixation_tol_deg", float, 0.25, "eye frames count as taken at a step's "
               "fixation when both optical axes pass this close to its point (deg)", min=0.001),
     )
 
@@ -123,7 +136,7 @@ class PerceptionNode(Node):
         self._phase = ""
         self._features_after: float | None = None
         self._published_pair: tuple[int, int] = (-1, -1)
-        self._vergence: _Vergence | None = None
+        self._pending: _Pending | None = None
         self._waiting: tuple[m.AttentionRequest, float] | None = None
         for topic, kind in ((topics.GAZE_TARGET, m.GazeTarget), (topics.GAZE_STATE, m.GazeState),
                             (topics.FOVEA, m.Fovea), (topics.FEATURES, m.Features)):
@@ -132,7 +145,7 @@ class PerceptionNode(Node):
             self.subscribe(topics.image_topic(cam), m.Image,
                            lambda msg, c=cam: self.on_image(c, msg), queue=Latest(1))
             self.subscribe(topics.depth_topic(cam), m.Depth,
-                           lambda msg, c=cam: self.depths.__setitem__(c, msg), queue=Latest(1))
+                           lambda msg, c=cam: self.on_depth(c, msg), queue=Latest(1))
         self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
         self.subscribe(topics.GAZE_STATE, m.GazeState, self.on_gaze_state, queue=KeepAll())
         self.subscribe(topics.ATTENTION_REQUEST, m.AttentionRequest, self.on_request,
@@ -152,9 +165,15 @@ class PerceptionNode(Node):
         if self._features_after is not None and self._pair_since(self._features_after):
             self._features_after = None
             self.publish_features()
-        v = self._vergence
-        if v is not None and v.settled_at is not None and self._pair_fixates(v.point):
+        p = self._pending
+        if p is not None and p.kind == "disparity" and self._settled(p, self.images):
             self.vergence_step()
+
+    def on_depth(self, camera: str, msg: m.Depth) -> None:
+        self.depths[camera] = msg
+        p = self._pending
+        if p is not None and p.kind == "orient" and self._settled(p, self.depths):
+            self.finish_orient()
 
     def on_gaze_state(self, msg: m.GazeState) -> None:
         if msg.fixation is not None:
@@ -162,19 +181,18 @@ class PerceptionNode(Node):
         if msg.phase == "fixated" and (msg.event == "motion_done" or self._phase != "fixated"):
             self._features_after = msg.header.stamp
         self._phase = msg.phase
-        v = self._vergence
-        if v is None or msg.request_id != 0 or msg.header.stamp < v.sent_at:
+        p = self._pending
+        if p is None or msg.request_id != 0 or msg.header.stamp < p.sent_at:
             return
         on_step = msg.target is not None and np.linalg.norm(
-            np.asarray(msg.target) - v.point) < SAME_POINT_M
-        if msg.phase == "fixated" and on_step and v.settled_at is None:
-            v.settled_at = msg.header.stamp
+            np.asarray(msg.target) - p.point) < SAME_POINT_M
+        if msg.phase == "fixated" and on_step and p.settled_at is None:
+            p.settled_at = msg.header.stamp
         elif msg.phase in ("unreachable", "invalid") and (on_step or msg.target is None):
-            self._fail(msg.phase, f"disparity vergence, step {v.steps + 1}: control refused "
-                                  f"{_fmt(v.point)}: {msg.reason}")
+            self._fail(msg.phase, f"{p.what}: control refused {_fmt(p.point)}: {msg.reason}")
 
     def on_request(self, req: m.AttentionRequest) -> None:
-        self._vergence = None  # a new request replaces one in progress (or waiting)
+        self._pending = None  # a new request replaces one in progress (or waiting)
         self._waiting = (req, self.now())
         self._serve_waiting()
 
@@ -186,8 +204,9 @@ class PerceptionNode(Node):
             if self.params["vergence_source"] == "disparity" and req.kind in ("pixel", "object"):
                 self._start_vergence(req)
             else:
-                source = "world" if req.kind == "world" else "zbuffer"
-                self._send_target(req, self._resolve(req), source)
+                point = self._resolve(req)
+                if point is not None:
+                    self._send_target(req, point, "world" if req.kind == "world" else "zbuffer")
         except TargetError as exc:
             if exc.missing_input and self.now() - arrived < self.params["request_wait_s"]:
                 return
@@ -196,7 +215,8 @@ class PerceptionNode(Node):
 
     # --- Z-buffer path ---------------------------------------------------------------------
 
-    def _resolve(self, req: m.AttentionRequest) -> np.ndarray:
+    def _resolve(self, req: m.AttentionRequest) -> np.ndarray | None:
+        """The request's world point; None when it is being answered in steps."""
         now, age = self.now(), self.params["depth_max_age_s"]
         if req.kind == "world":
             return resolve_world(req.world)
@@ -205,7 +225,14 @@ class PerceptionNode(Node):
             return resolve_pixel(req.camera, req.pixel, self.depths, now, age)
         if req.kind == "object":
             cameras = [str(c) for c in self.params["object_cameras"]]
-            point, camera = resolve_object(req.object, self.scene, self.depths, cameras, now, age)
+            try:
+                point, camera = resolve_object(req.object, self.scene, self.depths, cameras,
+                                               now, age)
+            except TargetError as exc:
+                if exc.phase != "no_surface":
+                    raise
+                self._start_orient(req)
+                return None
             self.log.info("request %d: object %r seen by camera %r", req.request_id, req.object,
                           camera)
             return point
@@ -243,8 +270,32 @@ class PerceptionNode(Node):
         depth = self.params["disparity_initial_depth_m"]
         if self.fixation is not None and float((self.fixation - origin) @ direction) > 0.05:
             depth = float((self.fixation - origin) @ direction)
-        self._vergence = _Vergence(req, origin, direction, reference, depth)
-        self._send_step()
+        self._pending = _Pending(req, "disparity", origin + depth * direction, origin, direction,
+                                 reference)
+        self._send_step("disparity_step")
+
+    # --- objects out of view ---------------------------------------------------------------
+
+    def _start_orient(self, req: m.AttentionRequest) -> None:
+        """Look at the centre of an object no camera sees, then find its surface."""
+        centre = np.asarray(find_object(self.scene, req.object).position, dtype=float)
+        self.log.info("request %d: object %r is out of view; turning toward its centre",
+                      req.request_id, req.object)
+        self._pending = _Pending(req, "orient", centre)
+        self._send_step("orient_step")
+
+    def finish_orient(self) -> None:
+        """The eyes fixate the object's centre: resolve its visible surface from there."""
+        p = self._pending
+        self._pending = None
+        cameras = [str(c) for c in self.params["object_cameras"]]
+        try:
+            point, _ = resolve_object(p.request.object, self.scene, self.depths, cameras,
+                                      self.now(), self.params["depth_max_age_s"])
+        except TargetError as exc:
+            self._answer_failure(p.request, exc.phase, f"after {p.what}: {exc.reason}")
+            return
+        self._send_target(p.request, point, "zbuffer")
 
     def _fresh_image(self, camera: str) -> m.Image:
         image = self.images.get(camera)
@@ -256,16 +307,15 @@ class PerceptionNode(Node):
                                          f"(limit {self.params['depth_max_age_s']:g} s)", True)
         return image
 
-    def _send_step(self) -> None:
-        v = self._vergence
-        v.sent_at, v.settled_at = self.now(), None
+    def _send_step(self, source: str) -> None:
+        p = self._pending
+        p.sent_at, p.settled_at = self.now(), None
         self.publish(topics.GAZE_TARGET, m.GazeTarget(
-            point=[float(x) for x in v.point], request=v.request, request_id=0,
-            source="disparity_step"))
+            point=[float(x) for x in p.point], request=p.request, request_id=0, source=source))
 
     def vergence_step(self) -> None:
         """Measure the disparity in the latest eye pair and correct or finish the vergence."""
-        v = self._vergence
+        v = self._pending
         other = "left" if v.reference == "right" else "right"
         ref, oth = self.images[v.reference], self.images[other]
         v.steps += 1
@@ -275,20 +325,20 @@ class PerceptionNode(Node):
         except dp.DisparityError as exc:
             self._fail("no_surface", f"disparity vergence, step {v.steps}: {exc}")
             return
-        v.depth = step.depth
+        v.at_depth(step.depth)
         d = step.disparity
         self.log.debug("request %d: step %d: disparity %.2f px (level %d), depth %.4f m",
-                       v.request.request_id, v.steps, d.pixels, d.level, v.depth)
+                       v.request.request_id, v.steps, d.pixels, d.level, step.depth)
         if step.converged:
-            self._vergence = None
+            self._pending = None
             self.log.info("request %d: disparity zero after %d steps; depth %.4f m",
-                          v.request.request_id, v.steps, v.depth)
+                          v.request.request_id, v.steps, step.depth)
             self._send_target(v.request, step.point, "disparity")
         elif v.steps >= self.params["disparity_max_steps"]:
             self._fail("invalid", f"disparity vergence: disparity still {d.pixels:.2f} px "
                                   f"(level {d.level}) after {v.steps} steps")
         else:
-            self._send_step()
+            self._send_step("disparity_step")
 
     def tick(self) -> None:
         """A request waiting for inputs, features at ``features_rate_hz`` (read each tick, so
@@ -299,21 +349,20 @@ class PerceptionNode(Node):
         if rate > 0 and self.now() - self._last_features >= 1.0 / rate:
             self._last_features = self.now()
             self.publish_features()
-        self.check_vergence_timeout()
+        self.check_step_timeout()
 
-    def check_vergence_timeout(self) -> None:
-        v = self._vergence
-        timeout = self.params["disparity_step_timeout_s"]
-        if v is None or self.now() - v.sent_at <= timeout:
+    def check_step_timeout(self) -> None:
+        p = self._pending
+        timeout = self.params["step_timeout_s"]
+        if p is None or self.now() - p.sent_at <= timeout:
             return
-        what = ("control did not fixate" if v.settled_at is None
-                else "no pair of eye images fixating")
-        self._fail("invalid", f"disparity vergence, step {v.steps + 1}: {what} "
-                              f"{_fmt(v.point)} within {timeout:g} s")
+        what = ("control did not fixate" if p.settled_at is None
+                else "no pair of eye frames fixating")
+        self._fail("invalid", f"{p.what}: {what} {_fmt(p.point)} within {timeout:g} s")
 
     def _fail(self, phase: str, reason: str) -> None:
-        req = self._vergence.request
-        self._vergence = None
+        req = self._pending.request
+        self._pending = None
         self._answer_failure(req, phase, reason)
 
     # --- outputs ---------------------------------------------------------------------------
@@ -349,16 +398,19 @@ class PerceptionNode(Node):
     def _pair_since(self, stamp: float) -> bool:
         return all(e in self.images and self.images[e].header.stamp >= stamp for e in EYES)
 
-    def _pair_fixates(self, point: np.ndarray) -> bool:
-        """Whether both latest eye images were taken with their optical axes on ``point``
-        (a frame's stamp is its publication time, so it cannot tell a frame rendered before
-        the last joint change from one rendered after it; its camera pose can)."""
-        limit = np.radians(self.params["disparity_fixation_tol_deg"])
+    def _settled(self, p: _Pending, frames: dict[str, m.Image] | dict[str, m.Depth]) -> bool:
+        """Whether control fixated the step and both eyes' latest ``frames`` were taken with
+        their optical axes on its point (a frame's stamp is its publication time, so it cannot
+        tell a frame rendered before the last joint change from one rendered after it; its
+        camera pose can)."""
+        if p.settled_at is None:
+            return False
+        limit = np.radians(self.params["step_fixation_tol_deg"])
         for eye in EYES:
-            if eye not in self.images:
+            if eye not in frames:
                 return False
-            pose = self.images[eye].camera.pose_matrix()
-            sight = point - pose[:3, 3]
+            pose = frames[eye].camera.pose_matrix()
+            sight = p.point - pose[:3, 3]
             cos = float(pose[:3, 2] @ sight) / float(np.linalg.norm(sight))
             if np.arccos(np.clip(cos, -1.0, 1.0)) > limit:
                 return False

@@ -3,6 +3,7 @@ targets or reasoned refusals, and the fovea and features are published."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -24,6 +25,7 @@ BALL = {"name": "ball", "shape": "sphere", "radius": 0.08, "position": [1.0, 0.1
         "color": [0.9, 0.2, 0.1]}
 LAUNCH = Path(__file__).resolve().parents[1] / "launch"
 FOCAL = 128.0 / np.tan(np.radians(30.0))  # eye cameras: 256 pixels over 60°
+ASIDE = {"name": "aside", "shape": "sphere", "radius": 0.04, "position": [0.55, 0.5, -0.2]}
 BOX = {"name": "crate", "shape": "box", "size": [0.2, 0.2, 0.2], "position": [1.6, -0.4, 0.0]}
 
 
@@ -188,9 +190,12 @@ def test_disparity_mode_with_the_control_node(tmp_path: Path):
 @pytest.mark.parametrize("source", ["zbuffer", "disparity"])
 def test_cambio_look_pixel_and_object_against_the_default_graph(tmp_path: Path, source: str):
     """``cambio look --pixel/--object`` on the whole default graph (environment, perception,
-    control, decision idle), for both vergence sources."""
+    control, decision idle), for both vergence sources. An object out of every camera's view
+    is looked at through its centre first, and the fixation ends on its surface (within the
+    picking precision for the Z-buffer; disparity on a flat-coloured ball is biased by
+    centimetres, see docs/benchmarks.md)."""
     scene = tmp_path / "scene.yaml"
-    scene.write_text(yaml.safe_dump({"objects": [BALL, BOX]}))
+    scene.write_text(yaml.safe_dump({"objects": [BALL, BOX, ASIDE]}))
     args = {"scene": scene, "decision_mode": "idle", "vergence_source": source}
     with launched(LAUNCH / "default.yaml", args) as graph:
         def look(*argv: str) -> subprocess.CompletedProcess:
@@ -198,12 +203,20 @@ def test_cambio_look_pixel_and_object_against_the_default_graph(tmp_path: Path, 
                                   env=graph_env(graph.master), capture_output=True, text=True,
                                   timeout=60)
 
-        ball = look("--object", "ball", "--timeout", "20")
+        with GraphClient(master=graph.master) as c:
+            left = c.wait_for(topics.depth_topic("left"), timeout=30).camera
+        u, v = project(np.array(BALL["position"]), left)  # the eyes have not moved yet
+        ball = look("--pixel", f"{u:.1f}", f"{v:.1f}", "--camera", "left", "--timeout", "20")
         assert ball.returncode == 0, ball.stdout + ball.stderr + graph.output()
         assert "fixated at" in ball.stdout
-        crate = look("--pixel", "128", "128", "--camera", "left")  # where the head now looks
+        crate = look("--object", "crate")
         assert crate.returncode == 0 and "fixated at" in crate.stdout
-        background = look("--pixel", "3", "3", "--camera", "left")
+        background = look("--pixel", "3", "3", "--camera", "left")  # above, left of the crate
         assert background.returncode == 1 and "no_surface" in background.stdout
         unknown = look("--object", "unicorn")
         assert unknown.returncode == 1 and "unknown object 'unicorn'" in unknown.stdout
+        aside = look("--object", "aside", "--json", "--timeout", "20")  # out of every view
+        assert aside.returncode == 0, aside.stdout + aside.stderr + graph.output()
+        fixation = np.array(json.loads(aside.stdout)["fixation"])
+        surface_error = abs(np.linalg.norm(fixation - ASIDE["position"]) - ASIDE["radius"])
+        assert surface_error < (2e-3 if source == "zbuffer" else 0.03)
