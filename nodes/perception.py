@@ -70,7 +70,7 @@ from cambio.vision.target import (
 
 EYES = ("left", "right")
 TICK_HZ = 50.0
-"""Rate of the node's housekeeping tick (features rate, disparity timeouts)."""
+"""Rate of the node's housekeeping tick (waiting requests, features rate, step timeouts)."""
 SAME_POINT_M = 1e-6
 """Two target points closer than this (m) are the same target."""
 
@@ -342,7 +342,7 @@ class PerceptionNode(Node):
 
     def tick(self) -> None:
         """A request waiting for inputs, features at ``features_rate_hz`` (read each tick, so
-        ``cambio param set`` takes effect at once) and the disparity steps' timeout."""
+        ``cambio param set`` takes effect at once) and the intermediate steps' timeout."""
         if self._waiting is not None:
             self._serve_waiting()
         rate = self.params["features_rate_hz"]
