@@ -167,6 +167,28 @@ def test_disparity_mode_steps_until_the_disparity_is_zero(tmp_path: Path):
         assert c.wait_for(topics.FEATURES, timeout=10).vector.shape == (96,)
 
 
+def test_disparity_steps_refused_or_never_fixated_end_the_request(tmp_path: Path):
+    nodes = _disparity_nodes(False)
+    nodes[1]["parameters"]["step_timeout_s"] = 0.5
+    with launched(_launch_file(tmp_path, nodes)) as graph, GraphClient(master=graph.master) as c:
+        c.subscribe(topics.GAZE_TARGET, m.GazeTarget)
+        c.subscribe(topics.GAZE_STATE, m.GazeState)
+        c.wait_for(topics.image_topic("left"), timeout=30)
+        c.wait_for_subscribers(topics.ATTENTION_REQUEST, timeout=10)
+
+        _request(c, 21, kind="pixel", camera="left", pixel=PIXEL)
+        step = c.wait_for(topics.GAZE_TARGET, timeout=10)
+        c.publish(topics.GAZE_STATE, m.GazeState(phase="unreachable", request_id=0,
+                                                 target=step.point, reason="beyond the neck"))
+        state = c.wait_for(topics.GAZE_STATE, lambda x: x.request_id == 21, timeout=5)
+        assert state.phase == "unreachable"
+        assert "control refused" in state.reason and "beyond the neck" in state.reason
+
+        _request(c, 22, kind="pixel", camera="left", pixel=PIXEL)  # nobody fixates it
+        state = c.wait_for(topics.GAZE_STATE, lambda x: x.request_id == 22, timeout=5)
+        assert state.phase == "invalid" and "control did not fixate" in state.reason
+
+
 def test_disparity_mode_with_the_control_node(tmp_path: Path):
     """The same with the real control node (sim backend): the converged target is the
     Z-buffer's point within a quarter pixel of disparity, and control fixates it."""
