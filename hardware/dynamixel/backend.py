@@ -88,9 +88,11 @@ class DynamixelBackend(Backend):
         path, baud = self.config.port, self.config.baud_rate
         port = sdk.PortHandler(path)
         try:
-            port.openPort()
+            opened = port.openPort()
         except (serial.SerialException, OSError) as exc:
             raise HardwareError(f"cannot open Dynamixel port {path}: {exc}") from exc
+        if not opened:
+            raise HardwareError(f"cannot open Dynamixel port {path}")
         self._port = port
         try:
             if not port.setBaudRate(baud):
@@ -187,7 +189,7 @@ class DynamixelBackend(Backend):
         self._read_group = self._sync_read_group(ct.STATE_BLOCK_ADDRESS, ct.STATE_BLOCK_SIZE)
         self._error_group = self._sync_read_group(ct.HARDWARE_ERROR_STATUS, 1)
         for servo in self._servos:
-            self._write_group.addParam(servo.id, [0, 0, 0, 0])
+            _check(self._write_group.addParam(servo.id, [0, 0, 0, 0]), servo, "sync write")
         if not self._read_block():
             raise HardwareError(f"{self.config.port}: first sync read of the servo states failed")
         self.log.info("dynamixel backend up on %s at %d bps: %s", self.config.port,
@@ -196,7 +198,7 @@ class DynamixelBackend(Backend):
     def _sync_read_group(self, address: int, size: int) -> sdk.GroupSyncRead:
         group = sdk.GroupSyncRead(self._port, self._ph, address, size)
         for servo in self._servos:
-            group.addParam(servo.id)
+            _check(group.addParam(servo.id), servo, "sync read")
         return group
 
     def _check_model(self, servo: cfg.JointServo) -> None:
@@ -269,7 +271,8 @@ class DynamixelBackend(Backend):
     # ---- each cycle ----
     def _send_goal_ticks(self, ticks: np.ndarray) -> None:
         for servo, tick in zip(self._servos, ticks, strict=True):
-            self._write_group.changeParam(servo.id, list(int(tick).to_bytes(4, "little")))
+            _check(self._write_group.changeParam(servo.id, list(int(tick).to_bytes(4, "little"))),
+                   servo, "sync write")
         for attempt in range(self.config.retries + 1):
             self._recover_port()
             result = self._write_group.txPacket()
@@ -468,6 +471,11 @@ class DynamixelBackend(Backend):
     def _drain(self) -> None:
         time.sleep(_DRAIN_S)
         self._port.clearPort()
+
+
+def _check(ok: bool, servo: cfg.JointServo, group: str) -> None:
+    if not ok:  # the SDK refuses a duplicate ID or oversized data
+        raise HardwareError(f"{servo.label()}: dynamixel-sdk refused it in the {group} group")
 
 
 def _signed(values: np.ndarray, size: int) -> np.ndarray:
