@@ -8,7 +8,7 @@ Modes (parameter ``mode``):
 - ``sequence``: looks at the objects named in ``sequence`` in turn, forever.
 
 After a request, the node waits for its answer on ``/gaze/state`` (fixated, unreachable,
-no_surface or invalid), then dwells ``dwell_s`` seconds before the next; a request that gets no
+no_surface, invalid or fault), then dwells ``dwell_s`` seconds before the next; a request that gets no
 answer within ``timeout_s`` is abandoned and the sequence goes on.
 
 Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState); publishes
@@ -24,7 +24,7 @@ from cambio import messages as m
 from cambio.messages import topics
 from cambio.runtime import KeepAll, Latest, Node, Param
 
-FINAL_PHASES = frozenset({"fixated", "unreachable", "no_surface", "invalid"})
+FINAL_PHASES = frozenset({"fixated", "unreachable", "no_surface", "invalid", "fault"})
 
 
 class DecisionNode(Node):

@@ -27,13 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
         "node graph.")
     sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-            continue  # a verb whose module is not installed in this build
-        module.register(sub)
+        importlib.import_module(name).register(sub)
     return parser
 
 
