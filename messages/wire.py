@@ -38,6 +38,7 @@ from .base import (
 
 _ND = "__ndarray__"
 MAX_ARRAY_DIMS = 8
+_DTYPES: dict[str, np.dtype] = {}
 
 
 def topic_frame(topic: str) -> bytes:
@@ -50,44 +51,51 @@ def topic_of(frame: bytes) -> str:
 
 
 def encode(topic: str, msg: Message) -> list[Any]:
-    """Frames for ``msg`` on ``topic``; array frames are the arrays' own buffers (no copy)."""
+    """Frames for ``msg`` on ``topic``; array frames are the arrays' own buffers (no copy).
+
+    Every field is checked against its annotation on the way (the same checks as decoding), so
+    a bad message raises :class:`FieldTypeError` here rather than in every receiver.
+    """
     arrays: list[np.ndarray] = []
-    body = msgpack.packb({"type": msg.SCHEMA, "fields": _pack_struct(msg, arrays)},
-                         use_bin_type=True, default=_pack_default)
+    fields = _pack_struct(msg, arrays, DecodeContext(topic), "")
+    body = msgpack.packb({"type": msg.SCHEMA, "fields": fields}, use_bin_type=True,
+                         default=_pack_default)
     return [topic_frame(topic), body, *arrays]
 
 
-def _pack_struct(obj: Struct, arrays: list[np.ndarray]) -> dict[str, Any]:
+def _pack_struct(obj: Struct, arrays: list[np.ndarray], ctx: DecodeContext,
+                 path: str) -> dict[str, Any]:
     out = {}
     for f in plan(type(obj)):
-        value = getattr(obj, f.name)
+        where = f"{path}.{f.name}" if path else f.name
+        value = f.check(getattr(obj, f.name), ctx, where)
         if value is None or f.kind == "plain":
             out[f.name] = value
         elif f.kind == "array":
             out[f.name] = _array_ref(value, arrays)
         elif f.kind == "struct":
-            out[f.name] = _pack_struct(value, arrays)
+            out[f.name] = _pack_struct(value, arrays, ctx, where)
         else:
-            out[f.name] = _pack_deep(value, arrays)
+            out[f.name] = _pack_deep(value, arrays, ctx, where)
     return out
 
 
-def _pack_deep(value: Any, arrays: list[np.ndarray]) -> Any:
+def _pack_deep(value: Any, arrays: list[np.ndarray], ctx: DecodeContext, path: str) -> Any:
     if isinstance(value, np.ndarray):
         return _array_ref(value, arrays)
     if isinstance(value, Struct):
-        return _pack_struct(value, arrays)
+        return _pack_struct(value, arrays, ctx, path)
     if isinstance(value, dict):
-        return {k: _pack_deep(v, arrays) for k, v in value.items()}
+        return {k: _pack_deep(v, arrays, ctx, f"{path}.{k}") for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_pack_deep(v, arrays) for v in value]
+        return [_pack_deep(v, arrays, ctx, f"{path}[{i}]") for i, v in enumerate(value)]
     return value
 
 
 def _array_ref(value: np.ndarray, arrays: list[np.ndarray]) -> dict[str, Any]:
-    arr = np.ascontiguousarray(value)
+    arr = value if value.flags.c_contiguous else np.ascontiguousarray(value)
     arrays.append(arr)
-    return {_ND: len(arrays) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape)}
+    return {_ND: len(arrays) - 1, "dtype": arr.dtype.str, "shape": arr.shape}
 
 
 def _pack_default(value: Any) -> Any:
@@ -149,10 +157,14 @@ def _array(ref: dict, payloads: list[Any], used: set[int], topic: str, path: str
                                     topic=topic, field=path)
     if index in used:
         raise FieldTypeError(f"array frame {index} referenced twice", topic=topic, field=path)
-    try:
-        dt = np.dtype(dtype)
-    except TypeError:
-        raise FieldTypeError(f"unknown dtype {dtype!r}", topic=topic, field=path) from None
+    dt = _DTYPES.get(dtype)
+    if dt is None:
+        try:
+            dt = np.dtype(dtype)
+        except TypeError:
+            raise FieldTypeError(f"unknown dtype {dtype!r}", topic=topic, field=path) from None
+        if len(_DTYPES) < 64:
+            _DTYPES[dtype] = dt
     if dt.hasobject or len(shape) > MAX_ARRAY_DIMS or not all(
             isinstance(n, int) and n >= 0 for n in shape):
         raise FieldTypeError(f"bad array dtype/shape {dtype} {shape}", topic=topic, field=path)

@@ -154,3 +154,14 @@ def test_validate_catches_a_bad_message_before_it_is_sent() -> None:
     with pytest.raises(m.FieldTypeError) as err:
         m.JointState(name=["a"], position=["x"], velocity=[]).validate()  # type: ignore[list-item]
     assert err.value.field == "position[0]"
+
+
+def test_encode_refuses_a_bad_message_naming_the_field() -> None:
+    bad = m.GazeState(phase="fixated", fixation=[1.0, "far", 0.0])  # type: ignore[list-item]
+    with pytest.raises(m.FieldTypeError) as err:
+        encode("/gaze/state", bad)
+    assert err.value.topic == "/gaze/state" and err.value.field == "fixation[1]"
+    nested = m.Scene(objects=[m.SceneObject(name="x", shape="sphere", position=[0, 0, None])])
+    with pytest.raises(m.FieldTypeError) as err:
+        encode("/env/scene", nested)  # type: ignore[list-item]
+    assert err.value.field == "objects[0].position[2]"

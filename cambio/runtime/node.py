@@ -135,7 +135,6 @@ class Node:
         """Publish ``msg`` on ``topic``; fills in the header's seq and (if unset) stamp.
         A message whose fields do not match its type raises FieldTypeError here."""
         full = self.topic(topic)
-        msg.validate(full)
         if full not in self._publishes:
             self.advertise(topic, type(msg))
         self._seq[full] += 1
