@@ -29,6 +29,7 @@ import dataclasses
 
 from cambio import messages as m
 from cambio.control import Controller, ControlLoop, GazeStatus, TimingConfig
+from cambio.control.policy import make_policy
 from cambio.hardware import BACKENDS, make_backend
 from cambio.kinematics import JOINT_NAMES, HeadDescription
 from cambio.messages import topics
@@ -122,7 +123,10 @@ class ControlNode(Node):
             self.publish(topics.GAZE_STATE, msg)
 
     def on_param_changed(self, name: str, value: object) -> None:
-        if name in {f.name for f in dataclasses.fields(TimingConfig)}:
+        if name == "policy":
+            self.loop.controller.policy = make_policy(value)  # type: ignore[arg-type]
+            self.log.info("%s policy from the next target on", value)
+        elif name in {f.name for f in dataclasses.fields(TimingConfig)}:
             try:
                 self.loop.controller.timing = self._timing()
             except ValueError as exc:

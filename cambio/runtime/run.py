@@ -32,7 +32,8 @@ def parse_assignments(items: list[str]) -> dict[str, str]:
 
 def add_node_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--type", required=True, help="node type (see NODE_TYPES) or module:Class")
-    parser.add_argument("--name", help="node name (default: the type)")
+    parser.add_argument("--name", help="node name (default: the type, or the class name "
+                                       "lowercased for module:Class)")
     parser.add_argument("--namespace", default="", help="prefix of the node and its topics")
     parser.add_argument("--params", default="{}", help="parameters as a JSON map")
     parser.add_argument("--remap", default="{}", help="topic remaps as a JSON map")
@@ -45,16 +46,17 @@ def add_node_arguments(parser: argparse.ArgumentParser) -> None:
 def run_node(args: argparse.Namespace) -> int:
     configure_logging(args.log_level)
     log = logging.getLogger("cambio.run")
+    args.name = args.name or args.type.split(":")[-1].split(".")[-1].lower()
     try:
         cls = resolve_node_class(args.type)
         params = {**json.loads(args.params), **parse_assignments(args.assignments)}
-        node = cls(args.name or args.type, params=params, namespace=args.namespace,
+        node = cls(args.name, params=params, namespace=args.namespace,
                    remap=json.loads(args.remap), master=args.master, node_type=args.type)
     except (NodeTypeError, ParamError, ValueError) as exc:
-        log.error("cannot start node %s: %s", args.name or args.type, exc)
+        log.error("cannot start node %s: %s", args.name, exc)
         return 2
     except KeyboardInterrupt:  # the graph shut down while this node was still importing
-        log.info("node %s interrupted before it started", args.name or args.type)
+        log.info("node %s interrupted before it started", args.name)
         return 0
     return node.run()
 
