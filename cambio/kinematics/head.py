@@ -108,22 +108,28 @@ class HeadDescription:
             if key not in known:
                 raise ValueError(f"{source}: unknown key {key!r} (expected one of {sorted(known)})")
         base = cls()
-        offset = tuple(float(v) for v in data.get("tilt_axis_offset", base.tilt_axis_offset))
-        if len(offset) != 3:
-            raise ValueError(f"{source}: tilt_axis_offset must be [x, y, z] in metres")
+        raw = data.get("tilt_axis_offset", base.tilt_axis_offset)
+        try:
+            offset = tuple(float(v) for v in raw)
+        except (TypeError, ValueError):
+            offset = ()
+        if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
+            raise ValueError(f"{source}: tilt_axis_offset: expected [x, y, z] in metres, "
+                             f"got {raw!r}")
         if "baseline" in data and "eye_y" in data:
             raise ValueError(f"{source}: give either baseline or eye_y, not both")
         if "baseline" in data:
-            b = float(data["baseline"])
+            b = _number(data["baseline"], f"{source}: baseline")
             if not b > 0:
                 raise ValueError(f"{source}: baseline must be > 0 m, got {b}")
             eye_y = {"left": b / 2, "right": -b / 2}
         else:
-            eye_y = {k: float(v) for k, v in data.get("eye_y", base.eye_y).items()}
+            given = _mapping(data.get("eye_y", base.eye_y), f"{source}: eye_y")
+            eye_y = {k: _number(v, f"{source}: eye_y.{k}") for k, v in given.items()}
             if set(eye_y) != set(EYES) or not eye_y["left"] > eye_y["right"]:
                 raise ValueError(f"{source}: eye_y needs left > right, got {eye_y}")
         limits = dict(base.limits)
-        for name, spec in (data.get("joints") or {}).items():
+        for name, spec in _mapping(data.get("joints") or {}, f"{source}: joints").items():
             if name not in JOINT_NAMES:
                 raise ValueError(f"{source}: unknown joint {name!r} (expected one of {JOINT_NAMES})")
             limits[name] = _limits_from_dict(limits[name], spec, f"{source}: joints.{name}")
@@ -131,20 +137,45 @@ class HeadDescription:
 
     @classmethod
     def load(cls, path: str | Path) -> HeadDescription:
+        """Read a head description file (YAML); ValueError naming the file on any problem."""
         import yaml
 
-        with open(path) as fh:
-            return cls.from_dict(yaml.safe_load(fh) or {}, source=str(path))
+        try:
+            with open(path) as fh:
+                data = yaml.safe_load(fh)
+        except OSError as exc:
+            raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path}: not valid YAML: {exc}") from None
+        if data is not None and not isinstance(data, Mapping):
+            raise ValueError(f"{path}: a head description is a mapping, got {data!r}")
+        return cls.from_dict(data or {}, source=str(path))
 
 
-def _limits_from_dict(old: JointLimits, spec: Mapping[str, Any], where: str) -> JointLimits:
+def _number(value: Any, where: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: expected a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{where}: expected a finite number, got {value!r}")
+    return out
+
+
+def _mapping(value: Any, where: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where}: expected a mapping, got {value!r}")
+    return value
+
+
+def _limits_from_dict(old: JointLimits, spec: Any, where: str) -> JointLimits:
     fields = {"lower_deg": "lower", "upper_deg": "upper", "max_velocity_deg_s": "max_velocity",
               "max_acceleration_deg_s2": "max_acceleration"}
     values = dataclasses.asdict(old)
-    for key, value in spec.items():
+    for key, value in _mapping(spec, where).items():
         if key not in fields:
             raise ValueError(f"{where}: unknown key {key!r} (expected one of {sorted(fields)})")
-        values[fields[key]] = math.radians(float(value))
+        values[fields[key]] = math.radians(_number(value, f"{where}.{key}"))
     out = JointLimits(**values)
     if not out.lower < out.upper or out.max_velocity <= 0 or out.max_acceleration <= 0:
         raise ValueError(f"{where}: need lower < upper and positive velocity/acceleration")

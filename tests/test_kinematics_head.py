@@ -1,0 +1,53 @@
+"""Head description files: what loads, and bad ones refused naming the file and the key."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from cambio.kinematics import HeadDescription
+
+
+def test_a_description_overrides_geometry_and_per_joint_limits(tmp_path: Path) -> None:
+    path = tmp_path / "head.yaml"
+    path.write_text("tilt_axis_offset: [0.05, 0, 0.2]\nbaseline: 0.1\njoints:\n"
+                    "  neck_pan: {lower_deg: -90, upper_deg: 60, max_velocity_deg_s: 120,\n"
+                    "             max_acceleration_deg_s2: 600}\n")
+    head = HeadDescription.load(path)
+    assert head.tilt_axis_offset == (0.05, 0.0, 0.2) and head.baseline == pytest.approx(0.1)
+    lim = head.limits["neck_pan"]
+    assert (lim.lower, lim.upper) == (pytest.approx(math.radians(-90)),
+                                      pytest.approx(math.radians(60)))
+    assert lim.max_velocity == pytest.approx(math.radians(120))
+    assert lim.max_acceleration == pytest.approx(math.radians(600))
+    assert head.limits["eye_tilt"] == HeadDescription().limits["eye_tilt"]  # the rest default
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    ("tilt_axis_offset: [0.1, x, 0]", r"tilt_axis_offset: expected \[x, y, z\] in metres"),
+    ("tilt_axis_offset: 0.1", r"tilt_axis_offset: expected \[x, y, z\] in metres"),
+    ("baseline: wide", "baseline: expected a number"),
+    ("eye_y: 0.03", "eye_y: expected a mapping"),
+    ("eye_y: {left: a, right: -0.03}", "eye_y.left: expected a number"),
+    ("joints: [neck_pan]", "joints: expected a mapping"),
+    ("joints: {neck_pan: 5}", "joints.neck_pan: expected a mapping"),
+    ("joints: {neck_pan: {lower_deg: low}}", "joints.neck_pan.lower_deg: expected a number"),
+    ("joints: {neck_pan: {upper_deg: .nan}}", "joints.neck_pan.upper_deg: expected a finite"),
+    ("[1, 2]", "a head description is a mapping"),
+    ("baseline: [0.1", "not valid YAML"),
+])
+def test_bad_descriptions_name_the_file_and_the_key(tmp_path: Path, content: str,
+                                                     message: str) -> None:
+    path = tmp_path / "head.yaml"
+    path.write_text(content + "\n")
+    with pytest.raises(ValueError, match=message) as err:
+        HeadDescription.load(path)
+    assert str(err.value).startswith(f"{path}: ")
+
+
+def test_a_missing_file_is_a_value_error_naming_it(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="cannot read: No such file") as err:
+        HeadDescription.load(tmp_path / "none.yaml")
+    assert str(tmp_path / "none.yaml") in str(err.value)
