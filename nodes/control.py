@@ -17,7 +17,9 @@ the motors are the ``sim`` or ``dynamixel`` backend. A refused target (NaN, behi
 too near, out of reach) is logged and answered with phase ``invalid``/``unreachable`` and the
 reason; nothing moves toward it. If the backend reports itself unhealthy the node publishes
 phase ``fault`` with the reason and commands nothing more. On shutdown the backend is closed
-(torque off).
+(torque off). A head description, servo configuration, port or bus the node cannot start with
+(unreadable, invalid, a missing servo ID, a wrong model) stops it with exit status 2 and one
+log line saying what.
 
 Timing parameters (main-sequence slope, neck duration, thresholds...) are those of
 :class:`cambio.control.TimingConfig`; ``cambio param set`` changes them for the next target.
@@ -30,7 +32,7 @@ import dataclasses
 from cambio import messages as m
 from cambio.control import Controller, ControlLoop, GazeStatus, TimingConfig
 from cambio.control.policy import make_policy
-from cambio.hardware import BACKENDS, make_backend
+from cambio.hardware import BACKENDS, HardwareError, make_backend
 from cambio.kinematics import JOINT_NAMES, HeadDescription
 from cambio.messages import topics
 from cambio.runtime import KeepAll, Node, Param
@@ -91,7 +93,26 @@ class ControlNode(Node):
 
     def on_start(self) -> None:
         p = self.params
-        self.head = HeadDescription.load(p["head"]) if p["head"] else HeadDescription()
+        try:
+            self._set_up()
+        except (ValueError, HardwareError) as exc:  # a bad file, port or bus: one clear line
+            self.log.error("%s", exc)
+            self.request_shutdown(2)
+            return
+        self.advertise(topics.JOINT_STATES, m.JointState)
+        self.advertise(topics.GAZE_STATE, m.GazeState)
+        self.subscribe(topics.GAZE_TARGET, m.GazeTarget, self.on_target, queue=KeepAll())
+        self.timer(p["rate_hz"], self.tick)
+        self.log.info("control up: %s backend, %s policy, %.0f Hz", p["backend"], p["policy"],
+                      p["rate_hz"])
+
+    def _set_up(self) -> None:
+        """The head, the opened backend and the controller, from the parameters."""
+        p = self.params
+        try:
+            self.head = HeadDescription.load(p["head"]) if p["head"] else HeadDescription()
+        except ValueError as exc:
+            raise ValueError(f"head description {exc}") from None
         options = ({"latency_s": p["sim_latency_s"]} if p["backend"] == "sim"
                    else {"config_path": p["dynamixel_config"], "port": p["port"]})
         self.backend = make_backend(p["backend"], self.head, log=self.log, **options)
@@ -99,12 +120,6 @@ class ControlNode(Node):
         start = self.backend.read_state().position
         controller = Controller(self.head, p["policy"], timing=self._timing(), initial=start)
         self.loop = ControlLoop(self.backend, controller, log=self.log)
-        self.advertise(topics.JOINT_STATES, m.JointState)
-        self.advertise(topics.GAZE_STATE, m.GazeState)
-        self.subscribe(topics.GAZE_TARGET, m.GazeTarget, self.on_target, queue=KeepAll())
-        self.timer(p["rate_hz"], self.tick)
-        self.log.info("control up: %s backend, %s policy, %.0f Hz", p["backend"], p["policy"],
-                      p["rate_hz"])
 
     def _timing(self) -> TimingConfig:
         return TimingConfig.from_mapping({f.name: self.params[f.name]

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -10,9 +12,9 @@ import pytest
 from cambio import messages as m
 from cambio.kinematics import HeadDescription, eye_errors
 from cambio.messages import topics
-from cambio.runtime import GraphClient
+from cambio.runtime import GraphClient, Registry
 from nodes.control import gaze_messages
-from tests.support.graph import launched
+from tests.support.graph import free_tcp_endpoint, graph_env, launched
 
 HEAD = HeadDescription()
 FINAL = {"fixated", "unreachable", "invalid", "fault"}
@@ -62,3 +64,27 @@ def test_gaze_messages_publish_one_state_per_event() -> None:
     assert [x.event for x in msgs] == ["saccade_done", "motion_done"]
     assert all(x.request_id == 3 and x.fixation == [1.0, 0.0, 0.1] for x in msgs)
     assert [x.event for x in gaze_messages(GazeStatus(phase="idle"))] == [""]
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["head:={tmp}/missing.yaml"], "head description {tmp}/missing.yaml: cannot read"),
+    (["head:={tmp}/bad.yaml"], "baseline must be > 0 m, got -1.0"),
+    (["backend:=dynamixel", "port:={tmp}/no-tty"], "cannot open Dynamixel port {tmp}/no-tty"),
+    (["backend:=dynamixel", "dynamixel_config:={tmp}/missing.yaml"],
+     "cannot read Dynamixel config {tmp}/missing.yaml"),
+], ids=["missing-head", "bad-head", "missing-port", "missing-config"])
+def test_a_bad_head_or_backend_stops_the_node_with_one_clear_line(tmp_path, args, message):
+    (tmp_path / "bad.yaml").write_text("baseline: -1\n")
+    master = free_tcp_endpoint()
+    registry = Registry(master)
+    registry.start()
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "cambio.runtime.run", "--type", "control",
+             *(a.format(tmp=tmp_path) for a in args)],
+            env=graph_env(master), capture_output=True, text=True, timeout=60)
+    finally:
+        registry.stop()
+    assert proc.returncode == 2, proc.stderr
+    assert message.format(tmp=tmp_path) in proc.stderr
+    assert "Traceback" not in proc.stderr

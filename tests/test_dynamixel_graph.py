@@ -122,3 +122,4 @@ def test_start_up_against_the_wrong_bus_fails_naming_joint_and_id(ids, models, m
             launched("control", {"backend": "dynamixel", "port": emu.port}) as graph:
         graph.wait_for_output(message, timeout=20)
         assert graph.process.wait(timeout=20) != 0  # a required node failed: graph down
+        assert "Traceback" not in graph.output()  # one clear line, not a stack
