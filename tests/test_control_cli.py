@@ -99,6 +99,7 @@ def test_scenario_reports_refusals_timeouts_and_unmet_expectations(tmp_path: Pat
     ("backend: dynamixel\ntargets: [{world: [1, 0, 0]}]", "needs a port"),
     ("speed: 3\ntargets: [{world: [1, 0, 0]}]", "unknown key 'speed'"),
     ("timeout_s: -1\ntargets: [{world: [1, 0, 0]}]", "timeout_s must be > 0"),
+    ("head: nope.yaml\ntargets: [{world: [1, 0, 0]}]", "nope.yaml: cannot read"),
 ])
 def test_bad_scenario_files_name_the_problem(tmp_path: Path, content: str, message: str) -> None:
     path = tmp_path / "s.yaml"

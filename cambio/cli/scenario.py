@@ -133,6 +133,11 @@ def load_scenario(path: str | Path) -> Scenario:
     for key in ("head", "dynamixel_config"):
         if key in settings:
             settings[key] = str((path.parent / settings[key]).resolve())
+    if "head" in settings:
+        try:
+            HeadDescription.load(settings["head"])
+        except ValueError as exc:
+            raise ScenarioError(f"{path}: head: {exc}") from None
     if settings["backend"] == "dynamixel" and "port" not in settings:
         raise ScenarioError(f"{path}: backend dynamixel needs a port (e.g. port: /dev/ttyUSB0)")
     timeout = _positive(data.get("timeout_s", 5.0), f"{path}: timeout_s")
