@@ -47,8 +47,8 @@ def load_setup(scene: str, head: str) -> tuple[Scene, HeadDescription]:
     loaded = load_scene(scene or default_scene_path())
     try:
         description = HeadDescription.load(head) if head else HeadDescription()
-    except (OSError, ValueError) as exc:
-        raise SceneError(f"head description {head}: {exc}") from exc
+    except ValueError as exc:  # names the file
+        raise SceneError(f"head description {exc}") from exc
     return loaded, description
 
 

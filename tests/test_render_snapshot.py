@@ -58,4 +58,8 @@ def test_snapshot_reports_bad_input(tmp_path: Path, capsys) -> None:
     assert "NAME=DEGREES" in capsys.readouterr().err
     assert main(["snapshot", "--joint-deg", "nose=3", "--out", str(tmp_path)]) == 2
     assert "unknown joint 'nose'" in capsys.readouterr().err
+    head = tmp_path / "head.yaml"
+    head.write_text("baseline: [0.1\n")
+    assert main(["snapshot", "--head", str(head), "--out", str(tmp_path)]) == 2
+    assert f"head description {head}: not valid YAML" in capsys.readouterr().err
     assert not list(tmp_path.glob("*.png"))
