@@ -58,6 +58,8 @@ def zbuffer_graph(tmp_path: Path):
 def test_requests_resolve_to_targets_or_reasons(zbuffer_graph):
     c = zbuffer_graph
     c.subscribe(topics.GAZE_TARGET, m.GazeTarget)
+    sent: list[int] = []  # every request id that reached /gaze/target
+    c.subscribe(topics.GAZE_TARGET, m.GazeTarget, lambda x: sent.append(x.request_id))
     c.subscribe(topics.GAZE_STATE, m.GazeState)
     left = c.wait_for(topics.depth_topic("left"), timeout=20)
     c.wait_for(topics.SCENE, timeout=10)
@@ -98,6 +100,8 @@ def test_requests_resolve_to_targets_or_reasons(zbuffer_graph):
     _request(c, 7, kind="world", world=[2.0, 0.5, 0.3])
     passed = target(7)
     assert passed.point == [2.0, 0.5, 0.3] and passed.source == "world"
+    c.spin_for(0.3)
+    assert sent == [1, 5, 7]  # a refused request sends nothing to control
 
 
 def test_fovea_and_features_are_published(zbuffer_graph):
