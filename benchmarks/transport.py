@@ -139,9 +139,10 @@ def run_cambio(size: str, count: int) -> list[int]:
             client.wait_for_subscribers("/bench/probe", timeout=20)
             for _ in range(count + 50):
                 if size == "stereo":
-                    msg: Message = StereoProbe(sent_ns=time.monotonic_ns(), **arrays)
+                    msg: Message = StereoProbe(sent_ns=0, **arrays)
                 else:
-                    msg = SmallProbe(sent_ns=time.monotonic_ns(), text="x" * 20)
+                    msg = SmallProbe(sent_ns=0, text="x" * 20)
+                msg.sent_ns = time.monotonic_ns()  # type: ignore[attr-defined]  # as raw: at send
                 client.publish("/bench/probe", msg)
                 time.sleep(GAP_S)
                 if child.poll() is not None:
