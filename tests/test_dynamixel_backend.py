@@ -5,19 +5,27 @@ from __future__ import annotations
 import logging
 import math
 import os
+import select
 import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 
+import dynamixel_sdk as sdk
 import numpy as np
 import pytest
 import yaml
 
 from cambio.hardware import HardwareError
 from cambio.hardware.dynamixel import config as cfg
-from cambio.hardware.dynamixel.backend import DynamixelBackend, default_config_path
+from cambio.hardware.dynamixel import protocol as p
+from cambio.hardware.dynamixel.backend import (
+    CheckedPacketHandler,
+    DynamixelBackend,
+    default_config_path,
+)
 from cambio.hardware.dynamixel.emulator import EmulatorProcess
 from cambio.kinematics import JOINT_NAMES, HeadDescription
 
@@ -305,3 +313,40 @@ def _parent(pid: str) -> int:
             return int(fh.read().rsplit(")", 1)[1].split()[1])
     except OSError:
         return -1
+
+
+def _answer_late(master: int, instruction: bytes, replies: bytes) -> None:
+    """Wait for ``instruction`` on the pty, then send ``replies``."""
+    seen = b""
+    deadline = time.monotonic() + 5.0
+    while instruction not in seen and time.monotonic() < deadline:
+        if select.select([master], [], [], 0.1)[0]:
+            seen += os.read(master, 256)
+    os.write(master, replies)
+
+
+@pytest.mark.parametrize(("handler", "read"), [
+    (lambda: sdk.PacketHandler(2.0), 0xC2),  # the SDK takes any status packet from the ID
+    (CheckedPacketHandler, 0x00),
+], ids=["stock-sdk", "backend"])
+def test_a_late_reply_to_an_earlier_read_is_not_taken_for_this_one(handler, read):
+    """A sync read retried after a timeout can leave the first try's replies coming in late,
+    after the next instruction. Present Current/Velocity/Position bytes must not pass for
+    Hardware Error Status (a spurious alert would reboot a healthy servo)."""
+    master, slave = os.openpty()
+    port = sdk.PortHandler(os.ttyname(slave))
+    try:
+        assert port.openPort()
+        group = sdk.GroupSyncRead(port, handler(), 70, 1)
+        group.addParam(1)
+        stale = p.encode_status(1, 0, bytes([0xC2, 0, 0, 0, 0, 0, 0, 0, 0, 8]))
+        answer = threading.Thread(target=_answer_late, args=(
+            master, p.sync_read([1], 70, 1), stale + p.encode_status(1, 0, b"\x00")))
+        answer.start()
+        assert group.txRxPacket() == sdk.COMM_SUCCESS
+        answer.join()
+        assert group.getData(1, 70, 1) == read
+    finally:
+        port.closePort()
+        os.close(master)
+        os.close(slave)

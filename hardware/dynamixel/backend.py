@@ -48,6 +48,23 @@ _SETTLE_S = 0.05  # after a write whose reply we do not wait for
 SAFE_READ_PERIOD_S = 0.2  # in the safe state, how often the joints are still read
 
 
+class CheckedPacketHandler(sdk.Protocol2PacketHandler):
+    """dynamixel-sdk's Protocol 2.0 handler, except that a (sync) read skips a status packet
+    whose data length is not the one asked for. The SDK takes any status packet from the right
+    ID, so a late reply to an earlier read (the replies of a retried sync read, coming in after
+    the next instruction) would be taken for this read's: Present Current bytes read as
+    Hardware Error Status, a spurious alert, a healthy servo rebooted."""
+
+    def readRx(self, port, dxl_id, length):  # noqa: N802 (the SDK's name)
+        while True:
+            rx, result = self.rxPacket(port, False)
+            if result != _COMM_OK:
+                return [], result, 0
+            data_length = rx[5] + (rx[6] << 8) - 4  # LEN counts instruction, error and CRC
+            if rx[4] == dxl_id and data_length == length:
+                return list(rx[9:9 + length]), result, rx[8]
+
+
 def default_config_path() -> str:
     """The packaged default head configuration (``launch/heads/dynamixel_head.yaml``)."""
     return str(importlib.resources.files("cambio.launch") / "heads" / "dynamixel_head.yaml")
@@ -66,7 +83,7 @@ class DynamixelBackend(Backend):
                                   "port:=/dev/ttyUSB0)")
         self.limits = cfg.resolve(self.config, head)
         self._servos = self.config.joints  # JOINT_NAMES order
-        self._ph = sdk.PacketHandler(2.0)
+        self._ph = CheckedPacketHandler()
         self._port: sdk.PortHandler | None = None
         self._write_group: sdk.GroupSyncWrite | None = None
         self._read_group: sdk.GroupSyncRead | None = None
