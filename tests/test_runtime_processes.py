@@ -21,6 +21,7 @@ from cambio.messages import Count, encode
 from cambio.nodes.demo import demo_frame
 from cambio.runtime import GraphClient, Latest, Registry
 from cambio.runtime.transport import Publisher, request
+from tests.support.graph import REPO_ROOT
 
 
 def free_endpoint() -> str:
@@ -209,3 +210,14 @@ def test_a_node_whose_registry_is_gone_shuts_itself_down() -> None:
         assert "has been silent" in proc.stdout.read()
     finally:
         graph.close()
+
+
+def test_a_node_with_a_bad_configuration_stops_with_one_line(graph: HandGraph) -> None:
+    env = dict(os.environ, CAMBIO_MASTER=graph.master,
+               PYTHONPATH=os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")]))
+    out = subprocess.run([sys.executable, "-m", "cambio.runtime.run", "--type",
+                          "tests.support.nodes:BadConfig", "file:=head.yaml"], env=env,
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 2
+    assert "cannot start: head.yaml: cannot read" in out.stderr
+    assert "Traceback" not in out.stderr

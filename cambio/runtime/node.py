@@ -196,7 +196,16 @@ class Node:
         """Start, loop until shutdown is requested (or SIGINT/SIGTERM), shut down; exit code."""
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
-            self.start()
+            try:
+                self.start()
+            except (ValueError, LookupError, OSError) as exc:
+                # bad configuration (a file, a value, a device): one line, not a traceback
+                if isinstance(exc, ConnectionError):
+                    raise
+                self.log.error("cannot start: %s", exc)
+                self.log.debug("start failure", exc_info=True)
+                self.exit_code = self.exit_code or 2
+                return self.exit_code
             while not self._stop:
                 self.spin_once(MAX_POLL_S)
         except ConnectionError as exc:

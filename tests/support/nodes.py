@@ -29,3 +29,12 @@ class Stubborn(Node):
     def on_start(self) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         self.log.info("ignoring SIGINT")
+
+
+class BadConfig(Node):
+    """Fails in ``on_start`` the way a node with a bad configuration file does."""
+
+    PARAMS = (Param("file", str, "missing.yaml", "a configuration file"),)
+
+    def on_start(self) -> None:
+        raise ValueError(f"{self.params['file']}: cannot read: No such file or directory")
