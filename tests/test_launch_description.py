@@ -94,6 +94,14 @@ def test_parameters_unknown_to_the_node_or_of_a_bad_value(tmp_path: Path) -> Non
     assert "expected an int" in found["nodes[3].parameters.code"]
 
 
+@pytest.mark.parametrize("value", [".nan", ".inf", "-.inf", "1" + "0" * 400])
+def test_non_finite_numbers_are_refused(tmp_path: Path, value: str) -> None:
+    path = write(tmp_path, "f.yaml", f"nodes:\n  - {{name: a, type: demo_counter, "
+                 f"parameters: {{rate_hz: {value}}}}}\n")
+    _, key, message = only_problem(path)
+    assert key == "nodes[0].parameters.rate_hz" and "expected a finite number" in message
+
+
 @pytest.mark.parametrize("respawn,key,expected", [
     ("{delay_s: -1}", "nodes[0].respawn.delay_s", "number of seconds >= 0"),
     ("{delay_s: soon}", "nodes[0].respawn.delay_s", "number of seconds >= 0"),

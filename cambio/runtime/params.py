@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import importlib
+import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -61,7 +62,12 @@ class Param:
         if not ok:
             raise ParamError(f"parameter {self.name!r}: expected {_TYPE_NAMES.get(t, t.__name__)}, "
                              f"got {value!r}")
-        return float(value) if t is float else value
+        if t is not float:
+            return value
+        with contextlib.suppress(OverflowError):  # an int too large for a float
+            if math.isfinite(value):
+                return float(value)
+        raise ParamError(f"parameter {self.name!r}: expected a finite number, got {value!r}")
 
 
 def resolve_params(declared: Iterable[Param], *layers: Mapping[str, Any]) -> dict[str, Any]:
