@@ -75,6 +75,9 @@ def test_topic_pub_rejects_bad_fields_with_the_field_name(demo: LaunchedGraph) -
     out = cambio(demo, "topic", "pub", "/demo/say", "{value: seven}")
     assert out.returncode == 1
     assert "field 'value'" in out.stderr and "expected an int" in out.stderr
+    not_yaml = cambio(demo, "topic", "pub", "/demo/say", "{value: 1")
+    assert not_yaml.returncode == 1 and "not valid YAML" in not_yaml.stderr
+    assert len(not_yaml.stderr.strip().splitlines()) == 1, not_yaml.stderr
     unknown = cambio(demo, "topic", "pub", "/nobody/listens", "{value: 1}")
     assert unknown.returncode == 1 and "give --type" in unknown.stderr
 
@@ -96,6 +99,8 @@ def test_param_errors_are_one_clear_line(demo: LaunchedGraph) -> None:
     assert missing.returncode == 1 and "has no parameter 'speed'" in missing.stderr
     nobody = cambio(demo, "param", "get", "ghost", "x")
     assert nobody.returncode == 1 and "no node 'ghost'" in nobody.stderr
+    nan = cambio(demo, "param", "set", "counter", "rate_hz", ".nan")
+    assert nan.returncode == 1 and "expected a finite number, got nan" in nan.stderr
 
 
 def test_node_info_reports_subscription_counters(demo: LaunchedGraph) -> None:

@@ -100,10 +100,12 @@ def test_scenario_reports_refusals_timeouts_and_unmet_expectations(tmp_path: Pat
     ("speed: 3\ntargets: [{world: [1, 0, 0]}]", "unknown key 'speed'"),
     ("timeout_s: -1\ntargets: [{world: [1, 0, 0]}]", "timeout_s must be > 0"),
     ("head: nope.yaml\ntargets: [{world: [1, 0, 0]}]", "nope.yaml: cannot read"),
+    ("targets: [{world: [1, 0, 0]}", "s.yaml: not valid YAML: expected ',' or ']'"),
+    ("targets: [{world: [1, 0, 0]}]\n\xff", "s.yaml: not UTF-8 text (byte 0xff"),
 ])
 def test_bad_scenario_files_name_the_problem(tmp_path: Path, content: str, message: str) -> None:
     path = tmp_path / "s.yaml"
-    path.write_text(content)
+    path.write_bytes(content.encode("latin-1"))
     with pytest.raises(ScenarioError, match=message.replace("[", r"\[").replace("]", r"\]")
                        .replace("(", r"\(").replace(")", r"\)")):
         load_scenario(path)

@@ -65,7 +65,10 @@ def test_unreadable_or_invalid_files_are_reported(tmp_path):
         cfg.load(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("joints: [unclosed")
-    with pytest.raises(cfg.ConfigError, match="not valid YAML"):
+    with pytest.raises(cfg.ConfigError, match=r"not valid YAML: .* \(line 1, column 18\)$"):
+        cfg.load(bad)
+    bad.write_bytes(b"\xfe\n")
+    with pytest.raises(cfg.ConfigError, match=r"bad.yaml: not UTF-8 text"):
         cfg.load(bad)
 
 

@@ -36,7 +36,7 @@ def test_a_description_overrides_geometry_and_per_joint_limits(tmp_path: Path) -
     ("joints: {neck_pan: {lower_deg: low}}", "joints.neck_pan.lower_deg: expected a number"),
     ("joints: {neck_pan: {upper_deg: .nan}}", "joints.neck_pan.upper_deg: expected a finite"),
     ("[1, 2]", "a head description is a mapping"),
-    ("baseline: [0.1", "not valid YAML"),
+    ("baseline: [0.1", r"not valid YAML: expected ',' or '\]', but got '<stream end>' \(line 2"),
 ])
 def test_bad_descriptions_name_the_file_and_the_key(tmp_path: Path, content: str,
                                                      message: str) -> None:
@@ -45,6 +45,13 @@ def test_bad_descriptions_name_the_file_and_the_key(tmp_path: Path, content: str
     with pytest.raises(ValueError, match=message) as err:
         HeadDescription.load(path)
     assert str(err.value).startswith(f"{path}: ")
+
+
+def test_a_file_that_is_not_utf8_is_one_line_naming_it(tmp_path: Path) -> None:
+    path = tmp_path / "head.yaml"
+    path.write_bytes(b"baseline: 0.06 \xff\n")
+    with pytest.raises(ValueError, match=r"head.yaml: not UTF-8 text \(byte 0xff at offset 15\)$"):
+        HeadDescription.load(path)
 
 
 def test_a_missing_file_is_a_value_error_naming_it(tmp_path: Path) -> None:

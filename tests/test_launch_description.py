@@ -134,6 +134,8 @@ def test_not_yaml_and_duplicate_keys_give_the_line(tmp_path: Path) -> None:
     assert "given twice" in only_problem(dup)[2]
     broken = write(tmp_path, "broken.yaml", "nodes: [\n")
     assert only_problem(broken)[0] == "broken.yaml" and "not valid YAML" in only_problem(broken)[2]
+    (tmp_path / "latin1.yaml").write_bytes("nodes: []  # café\n".encode("latin-1"))
+    assert only_problem(tmp_path / "latin1.yaml")[2].startswith("not UTF-8 text (byte 0xe9")
     assert "expected a mapping" in only_problem(write(tmp_path, "list.yaml", "- a\n"))[2]
 
 

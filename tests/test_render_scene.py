@@ -123,5 +123,8 @@ def test_unreadable_and_invalid_yaml_files(tmp_path: Path) -> None:
         load_scene(tmp_path / "nope.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("objects: [\n")
-    with pytest.raises(SceneError, match="not valid YAML"):
+    with pytest.raises(SceneError, match=r"not valid YAML: .* \(line 2, column 1\)$"):
+        load_scene(bad)
+    bad.write_bytes(b"objects: []\n\xff\n")
+    with pytest.raises(SceneError, match=r"bad.yaml: not UTF-8 text \(byte 0xff at offset 12\)"):
         load_scene(bad)

@@ -19,6 +19,7 @@ import yaml
 from cambio.messages import Message, MessageError, message_type
 from cambio.runtime import GraphClient, Registry, master_endpoint
 from cambio.runtime.transport import RequestTimeout
+from cambio.yamlerror import yaml_error_line
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -228,7 +229,7 @@ def topic_pub(args: argparse.Namespace) -> int:
     try:
         fields = yaml.safe_load(args.fields)
     except yaml.YAMLError as exc:
-        return _fail(f"fields are not valid YAML: {exc}")
+        return _fail(f"fields: {yaml_error_line(exc)}")
     with _client(args) as c:
         cls = message_type(args.type) if args.type else _topic_type(c, args.topic)
         msg = build_message(cls, fields if fields is not None else {})

@@ -53,6 +53,7 @@ from cambio.kinematics import JOINT_NAMES, HeadDescription, joint_vector
 from cambio.launcher.description import LaunchError, launch_arguments
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Latest
+from cambio.yamlerror import yaml_error_line
 
 from .gaze_request import (
     FINAL_PHASES,
@@ -119,8 +120,10 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario: {exc}") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario: {exc.strerror}") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: {yaml_error_line(exc)}") from None
     if not isinstance(data, dict):
         raise ScenarioError(f"{path}: a scenario is a mapping with a 'targets' list")
     unknown = sorted(set(data) - SCENARIO_KEYS)

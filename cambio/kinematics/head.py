@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from cambio.yamlerror import yaml_error_line
+
 JOINT_NAMES = ("neck_pan", "neck_tilt", "eye_tilt", "left_eye_pan", "right_eye_pan")
 EYES = ("left", "right")
 
@@ -145,8 +147,8 @@ class HeadDescription:
                 data = yaml.safe_load(fh)
         except OSError as exc:
             raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from None
-        except yaml.YAMLError as exc:
-            raise ValueError(f"{path}: not valid YAML: {exc}") from None
+        except (yaml.YAMLError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{path}: {yaml_error_line(exc)}") from None
         if data is not None and not isinstance(data, Mapping):
             raise ValueError(f"{path}: a head description is a mapping, got {data!r}")
         return cls.from_dict(data or {}, source=str(path))

@@ -46,6 +46,7 @@ import yaml
 
 from cambio.runtime.node import Node
 from cambio.runtime.params import ParamError, resolve_node_class, resolve_params
+from cambio.yamlerror import yaml_error_line
 
 PACKAGE = "cambio.launch"
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
@@ -267,6 +268,9 @@ class _Loader:
             doc = yaml.load(path.read_text(), Loader=_StrictLoader)
         except OSError as exc:
             self.report(file, "", f"cannot read the file ({exc.strerror})")
+            return None
+        except UnicodeDecodeError as exc:
+            self.report(file, "", yaml_error_line(exc))
             return None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)

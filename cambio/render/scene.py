@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from cambio.kinematics import JOINT_NAMES, HeadDescription, rot_x, rot_y, rot_z, tilt_pose
+from cambio.yamlerror import yaml_error_line
 
 SHAPES = ("sphere", "box", "cylinder", "plane")
 _SHAPE_FIELDS = {"sphere": ("radius",), "box": ("size",), "cylinder": ("radius", "height"),
@@ -141,13 +142,11 @@ def load_scene(path: str | Path) -> Scene:
 
     path = Path(path)
     try:
-        text = path.read_text()
+        data = yaml.safe_load(path.read_text())
     except OSError as exc:
         raise SceneError(f"{path}: cannot read scene file: {exc.strerror}") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SceneError(f"{path}: not valid YAML: {exc}") from exc
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise SceneError(f"{path}: {yaml_error_line(exc)}") from exc
     return parse_scene(data if data is not None else {}, source=str(path), base_dir=path.parent)
 
 

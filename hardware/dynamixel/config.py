@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from cambio.kinematics import JOINT_NAMES, HeadDescription
+from cambio.yamlerror import yaml_error_line
 
 from . import control_table as ct
 
@@ -149,8 +150,8 @@ def load(path: str | Path) -> DynamixelConfig:
             data = yaml.safe_load(fh)
     except OSError as exc:
         raise ConfigError(f"cannot read Dynamixel config {path}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: {yaml_error_line(exc)}") from exc
     return from_dict(data if data is not None else {}, source=str(path))
 
 
