@@ -58,6 +58,13 @@ def test_snapshot_reports_bad_input(tmp_path: Path, capsys) -> None:
     assert "NAME=DEGREES" in capsys.readouterr().err
     assert main(["snapshot", "--joint-deg", "nose=3", "--out", str(tmp_path)]) == 2
     assert "unknown joint 'nose'" in capsys.readouterr().err
+    assert main(["snapshot", "--avatar-joint-deg", "ghost.neck_pan=3", "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == "cambio snapshot: no avatar named 'ghost' in the scene\n"
+    assert main(["snapshot", "--avatar-joint-deg", "bob=3", "--out", str(tmp_path)]) == 2
+    assert "expected AVATAR.NAME=DEGREES, got 'bob'" in capsys.readouterr().err
+    (tmp_path / "file").write_text("")
+    assert main(["snapshot", "--out", str(tmp_path / "file" / "shots")]) == 2
+    assert "cannot write to" in capsys.readouterr().err
     head = tmp_path / "head.yaml"
     head.write_text("baseline: [0.1\n")
     assert main(["snapshot", "--head", str(head), "--out", str(tmp_path)]) == 2

@@ -55,19 +55,27 @@ def run(args: argparse.Namespace) -> int:
         renderer.set_joints(joints)
         for key, angle in avatar_joints.items():
             avatar, _, joint = key.partition(".")
+            if not avatar or not joint:
+                raise ValueError(f"--avatar-joint-deg: expected AVATAR.NAME=DEGREES, got {key!r}")
             renderer.set_joints({joint: angle}, avatar=avatar)
         cams = renderer.eye_cameras(args.width, args.height, args.fov_deg)
         cams["overview"] = renderer.overview_camera(args.overview_width or None,
                                                     args.overview_height or None)
     except (SceneError, ValueError, KeyError) as exc:
-        print(f"cambio snapshot: {exc}", file=sys.stderr)
+        message = exc.args[0] if isinstance(exc, KeyError) else exc  # str(KeyError) is quoted
+        print(f"cambio snapshot: {message}", file=sys.stderr)
         return 2
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    for name, cam in cams.items():
-        rgb, _ = renderer.render(cam, show_self=name == "overview")
-        path = out / f"{name}.png"
-        write_png(path, rgb)
-        print(path)
-    renderer.release()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for name, cam in cams.items():
+            rgb, _ = renderer.render(cam, show_self=name == "overview")
+            path = out / f"{name}.png"
+            write_png(path, rgb)
+            print(path)
+    except OSError as exc:
+        print(f"cambio snapshot: cannot write to {out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    finally:
+        renderer.release()
     return 0
