@@ -1,0 +1,144 @@
+"""The associative memory (thesis §4.1.4) on feature vectors of the real feature pipeline."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cambio.decision import AssociativeMemory, MemoryFileError, activation
+from cambio.vision.features import LAYOUT, feature_vector
+from cambio.vision.fovea import binocular_fovea
+
+
+def view(kind: str, shift: int = 0, radius: float = 60.0, level: float = 200.0) -> np.ndarray:
+    """Features of a 256×256 stereo pair showing an object drawn at ``shift`` pixels from the
+    centre: a ``disc`` of grey ``level``, ``stripes`` or a ``checker``."""
+    v, u = np.mgrid[0:256, 0:256] + 0.5 - 128.0
+    u = u - shift
+    if kind == "disc":
+        img = np.where(u**2 + v**2 < radius**2, level, 60.0)
+    elif kind == "stripes":
+        img = 128 + 100 * np.sin(u / 6.0)
+    else:
+        img = np.where((np.floor(u / 16) + np.floor(v / 16)) % 2 == 0, 220.0, 30.0)
+    rgb = np.repeat(img[..., None], 3, axis=2).astype(np.uint8)
+    return feature_vector(binocular_fovea(rgb, rgb))
+
+
+def test_activation_is_one_for_the_same_vector_and_lower_for_others() -> None:
+    a, b = view("disc"), view("checker")
+    act = activation(a, np.stack([a, b]))
+    assert act[0] == pytest.approx(1.0)
+    assert 0.0 <= act[1] < 0.8
+    assert activation(a, b)[0] == pytest.approx(activation(b, a)[0])
+
+
+def test_a_stored_pattern_is_recognized_from_a_slightly_different_view() -> None:
+    memory = AssociativeMemory(LAYOUT)
+    memory.store("disc", view("disc"))
+    memory.store("stripes", view("stripes"))
+    outcome = memory.attempt().look(view("disc", shift=2))
+    assert (outcome.status, outcome.label, outcome.tries) == ("recognized", "disc", 1)
+    assert outcome.activation >= memory.threshold
+
+
+def test_a_different_pattern_is_not_recognized_and_is_learned_after_the_tries() -> None:
+    memory = AssociativeMemory(LAYOUT, tries=3)
+    memory.store("disc", view("disc"))
+    attempt = memory.attempt()
+    statuses = [attempt.look(view("checker", shift=s)).status for s in (0, 1, 2)]
+    assert statuses == ["look_again", "look_again", "learned"]
+    assert attempt.outcome.label == "object_1" and attempt.outcome.activation < memory.threshold
+    assert memory.labels() == ["disc", "object_1"]
+    # the new object is recognized from then on, the old one still is
+    assert memory.attempt().look(view("checker", shift=1)).label == "object_1"
+    assert memory.attempt().look(view("disc")).label == "disc"
+    with pytest.raises(RuntimeError, match="already ended"):
+        attempt.look(view("checker"))
+
+
+def test_a_new_object_takes_the_name_it_was_looked_at_by_or_the_next_free_number() -> None:
+    memory = AssociativeMemory(LAYOUT, tries=1)
+    memory.store("object_4", view("stripes"))
+    assert memory.attempt("big_disc").look(view("disc")).label == "big_disc"
+    outcome = memory.attempt().look(view("checker"))
+    assert (outcome.status, outcome.label) == ("learned", "object_5")
+
+
+def test_an_empty_memory_learns_the_first_pattern_after_the_tries() -> None:
+    memory = AssociativeMemory(LAYOUT, tries=2)
+    attempt = memory.attempt("disc")
+    first = attempt.look(view("disc"))
+    assert (first.status, first.label, first.activation) == ("look_again", "", 0.0)
+    assert attempt.look(view("disc")).status == "learned"
+    assert memory.attempt().look(view("disc", shift=1)).status == "recognized"
+
+
+def test_a_lower_threshold_accepts_what_a_higher_one_rejects() -> None:
+    memory = AssociativeMemory(LAYOUT, threshold=1.0, tries=5)
+    memory.store("disc", view("disc"))
+    probe = view("disc", radius=50.0)
+    assert memory.attempt().look(probe).status == "look_again"
+    memory.threshold = 0.5
+    assert memory.attempt().look(probe).status == "recognized"
+
+
+def test_bad_vectors_and_settings_are_refused_naming_the_problem() -> None:
+    memory = AssociativeMemory(LAYOUT)
+    with pytest.raises(ValueError, match="95 entries.*96"):
+        memory.attempt().look(np.zeros(95))
+    with pytest.raises(ValueError, match="non-finite"):
+        memory.store("x", np.full(96, np.nan))
+    with pytest.raises(ValueError, match="threshold"):
+        memory.threshold = 1.5
+    with pytest.raises(ValueError, match="tries"):
+        AssociativeMemory(LAYOUT, tries=0)
+
+
+def test_a_saved_memory_loads_back_with_its_patterns(tmp_path) -> None:
+    path = tmp_path / "sub" / "memory.json"
+    memory = AssociativeMemory(LAYOUT)
+    memory.store("disc", view("disc"))
+    memory.store("disc", view("disc", radius=40.0))
+    memory.store("object_1", view("checker"))
+    memory.save(path)
+    loaded = AssociativeMemory.load(path, LAYOUT, threshold=0.9, tries=2)
+    assert [p.label for p in loaded.patterns] == ["disc", "disc", "object_1"]
+    for a, b in zip(memory.patterns, loaded.patterns, strict=True):
+        np.testing.assert_array_equal(a.vector, b.vector)
+    assert (loaded.threshold, loaded.tries) == (0.9, 2)
+    assert loaded.attempt().look(view("checker", shift=1)).label == "object_1"
+    assert loaded.new_label() == "object_2"
+    assert not list(path.parent.glob("*.tmp"))
+
+
+@pytest.mark.parametrize(("content", "problem"), [
+    ("{not json", "not valid JSON"),
+    ('["a list"]', "not a cambio associative memory"),
+    ('{"format": "cambio/associative-memory", "version": 7}', "version 7"),
+    ('{"format": "cambio/associative-memory", "version": 1, "layout": ["a"], "patterns": []}',
+     "layout differs"),
+    (None, "pattern 0 .'x'.: 'vector' must be 96 finite numbers"),
+    (b"\xff\xfe", "not valid JSON"),
+])
+def test_a_bad_memory_file_is_an_error_naming_the_file_and_the_problem(tmp_path, content,
+                                                                       problem) -> None:
+    path = tmp_path / "memory.json"
+    if content is None:  # right header, a short vector
+        content = json.dumps({"format": "cambio/associative-memory", "version": 1,
+                              "layout": list(LAYOUT), "patterns": [{"label": "x",
+                                                                    "vector": [1.0] * 95}]})
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content)
+    with pytest.raises(MemoryFileError, match=problem) as err:
+        AssociativeMemory.load(path, LAYOUT)
+    assert str(path) in str(err.value)
+
+
+def test_a_missing_memory_file_is_an_error_naming_it(tmp_path) -> None:
+    with pytest.raises(MemoryFileError, match="memory.json.*cannot read"):
+        AssociativeMemory.load(tmp_path / "memory.json", LAYOUT)
