@@ -102,6 +102,11 @@ def test_scenario_reports_refusals_timeouts_and_unmet_expectations(tmp_path: Pat
     ("head: nope.yaml\ntargets: [{world: [1, 0, 0]}]", "nope.yaml: cannot read"),
     ("targets: [{world: [1, 0, 0]}", "s.yaml: not valid YAML: expected ',' or ']'"),
     ("targets: [{world: [1, 0, 0]}]\n\xff", "s.yaml: not UTF-8 text (byte 0xff"),
+    ("timeout_s: true\ntargets: [{world: [1, 0, 0]}]", "timeout_s must be a number of seconds"),
+    ("targets: [{world: [true, 0, 0]}]", "targets[0]: world needs 3 numbers"),
+    ("scene: {objects: [{name: ball, shape: sphere, radius: 0.1, position: [1, 0, 0]}]}\n"
+     "targets: [{object: ball}, {object: cup}]",
+     "targets[1]: object 'cup' is not in the scenario's scene (it has: ball)"),
 ])
 def test_bad_scenario_files_name_the_problem(tmp_path: Path, content: str, message: str) -> None:
     path = tmp_path / "s.yaml"

@@ -53,7 +53,8 @@ class TargetSpec:
 
 
 def _numbers(value: Any, n: int, what: str) -> tuple[float, ...]:
-    if not isinstance(value, list | tuple) or len(value) != n:
+    if (not isinstance(value, list | tuple) or len(value) != n
+            or any(isinstance(v, bool) for v in value)):
         raise TargetError(f"{what} needs {n} numbers, got {value!r}")
     try:
         out = tuple(float(v) for v in value)

@@ -107,6 +107,8 @@ class Scenario:
 
 def _positive(value: Any, where: str) -> float:
     try:
+        if isinstance(value, bool):
+            raise TypeError(value)
         out = float(value)
     except (TypeError, ValueError):
         raise ScenarioError(f"{where} must be a number of seconds, got {value!r}") from None
@@ -150,7 +152,7 @@ def load_scenario(path: str | Path) -> Scenario:
     parsed = tuple(_target(t, f"{path}: targets[{i}]", timeout) for i, t in enumerate(targets))
     scene = data.get("scene")
     if scene is not None:
-        _check_scene(scene, f"{path}: scene")
+        _check_objects(parsed, _check_scene(scene, f"{path}: scene"), f"{path}: targets")
     return Scenario(path, parsed, settings, scene)
 
 
@@ -166,13 +168,23 @@ def _target(data: Any, where: str, default_timeout: float) -> ScenarioTarget:
     return ScenarioTarget(spec, dict(data), timeout, expect)
 
 
-def _check_scene(scene: Any, where: str) -> None:
+def _check_scene(scene: Any, where: str) -> set[str]:
+    """The names of the scene's objects and avatars."""
     from cambio.render.scene import SceneError, parse_scene
 
     try:
-        parse_scene(scene, source=where)
+        parsed = parse_scene(scene, source=where)
     except SceneError as exc:
         raise ScenarioError(str(exc)) from None
+    return {o.name for o in parsed.objects} | {a.name for a in parsed.avatars}
+
+
+def _check_objects(targets: tuple[ScenarioTarget, ...], names: set[str], where: str) -> None:
+    for i, target in enumerate(targets):
+        name = target.spec.object
+        if target.spec.kind == "object" and name not in names and target.expect != "invalid":
+            raise ScenarioError(f"{where}[{i}]: object {name!r} is not in the scenario's scene "
+                                f"(it has: {', '.join(sorted(names))})")
 
 
 def launch_assignments(scenario: Scenario, launch_file: str, scene_path: str | None
