@@ -73,7 +73,14 @@ def test_an_overload_flag_fires_after_its_delay_and_is_recovered():
     (["--fault", "drop:9:1"], "no servo with ID 9"),
     (["--model", "mx28"], "unknown DYNAMIXEL model 'mx28'"),
     (["--baud", "12345"], "not a DYNAMIXEL baud rate"),
+    (["--fault", "silent"], "bad --fault 'silent': expected KIND:ID[:VALUE]"),
+    (["--fault", "overload:3:-5"], "expected seconds >= 0, got '-5'"),
+    (["--fault", "delay:3:nan"], "expected seconds >= 0, got 'nan'"),
+    (["--fault", "corrupt:3:-1"], "N must be >= 0"),
+    (["--model-of", "9=xl430"], "no servo with ID 9"),
+    (["--link", "/nonexistent/dir/tty"], "--link /nonexistent/dir/tty: No such file"),
 ])
 def test_bad_arguments_exit_2_with_a_message(args, message):
     out = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=30)
     assert out.returncode == 2 and message in out.stderr
+    assert len(out.stderr.splitlines()) == 1, out.stderr

@@ -7,6 +7,7 @@ the dynamixel backend at it (``cambio launch dynamixel port:=PATH``).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -53,7 +54,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        models = dict(_model_of(spec) for spec in args.model_of)
+        models = dict(_model_of(spec, args.ids) for spec in args.model_of)
         bus = Bus(ids=args.ids, model=args.model, models=models, baud=args.baud,
                   wire_time=args.wire_time)
         faults = [_parse_fault(spec, bus) for spec in args.fault]
@@ -71,7 +72,12 @@ def run(args: argparse.Namespace) -> int:
             timer.start()
             timers.append(timer)
         if args.link:
-            _link(bus.port, args.link)
+            try:
+                _link(bus.port, args.link)
+            except OSError as exc:
+                print(f"cambio dynamixel-emulator: --link {args.link}: {exc.strerror}",
+                      file=sys.stderr)
+                return 2
         print(bus.port, flush=True)
         try:
             stop.wait()
@@ -84,10 +90,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _model_of(spec: str) -> tuple[int, str]:
+def _model_of(spec: str, ids: list[int]) -> tuple[int, str]:
     dxl_id, sep, name = spec.partition("=")
     if not sep or not dxl_id.isdigit():
         raise ValueError(f"--model-of wants ID=MODEL, got {spec!r}")
+    if int(dxl_id) not in ids:
+        raise ValueError(f"--model-of {spec!r}: no servo with ID {dxl_id} (--ids {ids})")
     ct.model(name)
     return int(dxl_id), name
 
@@ -95,6 +103,9 @@ def _model_of(spec: str) -> tuple[int, str]:
 def _parse_fault(spec: str, bus: Bus):
     """(callable applying the fault, delay in s before applying it)."""
     kind, *rest = spec.split(":")
+    if not 1 <= len(rest) <= 2:
+        raise ValueError(f"bad --fault {spec!r}: expected KIND:ID[:VALUE] (see --help for the "
+                         "forms)")
     try:
         dxl_id = int(rest[0])
         value = rest[1] if len(rest) > 1 else None
@@ -104,15 +115,24 @@ def _parse_fault(spec: str, bus: Bus):
             return (lambda: bus.set_fault(dxl_id, silent=True)), 0.0
         if kind in _COUNTED and value is not None:
             n = int(value)
+            if n < 0:
+                raise ValueError(f"N must be >= 0, got {n}")
             return (lambda: bus.set_fault(dxl_id, **{_COUNTED[kind]: n})), 0.0
         if kind == "delay" and value is not None:
-            seconds = float(value)
+            seconds = _seconds(value)
             return (lambda: bus.set_fault(dxl_id, delay_s=seconds)), 0.0
         if kind == "overload":
-            return (lambda: bus.overload(dxl_id)), float(value or 0.0)
-    except (IndexError, ValueError) as exc:
+            return (lambda: bus.overload(dxl_id)), _seconds(value or "0")
+    except ValueError as exc:
         raise ValueError(f"bad --fault {spec!r}: {exc}") from None
     raise ValueError(f"bad --fault {spec!r} (see --help for the forms)")
+
+
+def _seconds(text: str) -> float:
+    seconds = float(text)
+    if not (math.isfinite(seconds) and seconds >= 0):
+        raise ValueError(f"expected seconds >= 0, got {text!r}")
+    return seconds
 
 
 def _link(target: str, path: str) -> None:
