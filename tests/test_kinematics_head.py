@@ -29,6 +29,8 @@ def test_a_description_overrides_geometry_and_per_joint_limits(tmp_path: Path) -
     ("tilt_axis_offset: [0.1, x, 0]", r"tilt_axis_offset: expected \[x, y, z\] in metres"),
     ("tilt_axis_offset: 0.1", r"tilt_axis_offset: expected \[x, y, z\] in metres"),
     ("baseline: wide", "baseline: expected a number"),
+    ("baseline: yes", "baseline: expected a number, got True"),
+    ("tilt_axis_offset: [true, 0, 0.1]", r"tilt_axis_offset: expected \[x, y, z\] in metres"),
     ("eye_y: 0.03", "eye_y: expected a mapping"),
     ("eye_y: {left: a, right: -0.03}", "eye_y.left: expected a number"),
     ("joints: [neck_pan]", "joints: expected a mapping"),

@@ -112,7 +112,7 @@ class HeadDescription:
         base = cls()
         raw = data.get("tilt_axis_offset", base.tilt_axis_offset)
         try:
-            offset = tuple(float(v) for v in raw)
+            offset = tuple(_number(v, "") for v in raw)
         except (TypeError, ValueError):
             offset = ()
         if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
@@ -156,6 +156,8 @@ class HeadDescription:
 
 def _number(value: Any, where: str) -> float:
     try:
+        if isinstance(value, bool):  # YAML's yes/no/true are not numbers
+            raise TypeError(value)
         out = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{where}: expected a number, got {value!r}") from None
