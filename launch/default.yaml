@@ -1,6 +1,7 @@
 # The whole graph: the simulated head in its default scene, headless.
 #   cambio launch default                         # sim motors, the head scans the scene's objects
 #   cambio launch default decision_mode:=idle     # then: cambio look --object red_ball
+#   cambio launch default memory_file:=memory.json   # learned objects kept across runs
 #   cambio launch default backend:=dynamixel port:=/dev/ttyUSB0
 arguments:
   - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
@@ -10,7 +11,10 @@ arguments:
   - {name: vergence_source, default: zbuffer, description: "target depth from the Z-buffer (zbuffer) or stereo disparity (disparity)"}
   - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
   - {name: dynamixel_config, default: "", description: "Dynamixel configuration ('' = packaged)"}
-  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn) or sequence"}
+  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence or meeting (each avatar in turn)"}
+  - {name: sequence, default: "[]", description: "object names to look at in turn, for decision_mode sequence (a YAML list)"}
+  - {name: recognize, default: "true", description: "recognize (or learn) what each fixation shows"}
+  - {name: memory_file, default: "", description: "associative memory file (JSON) kept across runs ('' = none)"}
   - {name: rate_hz, default: 30.0, description: "eye-camera render rate (Hz)"}
 
 include:
@@ -29,5 +33,11 @@ include:
 nodes:
   - name: decision
     type: decision
-    parameters: {mode: $(arg decision_mode)}
+    parameters:
+      mode: $(arg decision_mode)
+      sequence: $(arg sequence)
+      recognize: $(arg recognize)
+      memory_file: $(arg memory_file)
+      scene: $(arg scene)
+      head: $(arg head)
     respawn: {delay_s: 1.0, max_retries: 3}

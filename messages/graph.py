@@ -181,13 +181,21 @@ class Features(Message):
 @register
 @dataclass(kw_only=True)
 class Recognition(Message):
-    """What the decision node recognized: label, activation in [0, 1], newly learned or not."""
+    """What the decision node recognized in a fixation: ``label``, the most active stored
+    pattern's ``activation`` in [0, 1] (for a newly learned object, the best activation before
+    it was stored), ``learned``: newly stored in long-term memory rather than recognized.
+    ``object``: the scene object's name that was looked at (``""`` when the look was not for a
+    named object), ``request_id``: the attention request whose fixation it was, ``tries``: the
+    looks (feature vectors) it took (:mod:`cambio.decision.memory`)."""
 
     SCHEMA = "cambio/Recognition"
     header: Header = field(default_factory=_header)
     label: str
     activation: float
     learned: bool = False
+    object: str = ""
+    request_id: int = 0
+    tries: int = 1
 
 
 @dataclass(kw_only=True)

@@ -1,4 +1,4 @@
-"""The decision node: where to look next.
+"""The decision node (thesis' Decisão): where to look next, and what was seen there.
 
 Modes (parameter ``mode``):
 
@@ -6,51 +6,158 @@ Modes (parameter ``mode``):
 - ``scan``: looks at each object of the scene in turn (names from ``/env/scene``, in order,
   leaving out planes: floors and walls are not things to look at), forever.
 - ``sequence``: looks at the objects named in ``sequence`` in turn, forever.
+- ``meeting`` (experiment 3, thesis §6.3): the agent is the speaker of a meeting and looks at
+  each participant (the scene's objects of shape ``avatar``) in turn, forever; with
+  ``participants_look`` the participants turn head and eyes toward the agent's face as it
+  moves: their joints (:func:`cambio.decision.meeting.face_toward`, from each avatar's pose in
+  the scene file ``scene``) go out on ``/avatars/<name>/joint_states`` whenever they change,
+  and once a second in any case.
 
 After a request, the node waits for its answer on ``/gaze/state`` (fixated, unreachable,
-no_surface, invalid or fault), then dwells ``dwell_s`` seconds before the next; a request that gets no
-answer within ``timeout_s`` is abandoned and the sequence goes on.
+no_surface, invalid or fault), then dwells ``dwell_s`` seconds before the next; a request that
+gets no answer within ``timeout_s`` is abandoned and the sequence goes on.
 
-Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState); publishes
-``/attention/request`` (AttentionRequest of kind ``object``).
+Recognition (``recognize``, thesis §4.1.4): after a fixation of one of its requests, the node
+feeds the features perception publishes from then on (``/perception/features``, stamped no
+earlier than the fixation) to an associative memory (:mod:`cambio.decision.memory`): a look
+whose activation reaches ``threshold`` is recognized; below it, the next features (the next
+eye images, at perception's features rate) are a new look, and after ``tries`` looks the object
+is learned under the requested object's name. Each result goes out on
+``/decision/recognition``, and the next request waits for it (at most ``timeout_s``).
+``memory_file``: a JSON file loaded at start (a missing one is an empty memory; an unusable
+one stops the node, naming the problem) and written after each learned object, so learned
+objects survive restarts.
+
+Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState), ``/perception/features``
+(Features, latest only), ``/head/joint_states`` (JointState, latest only: the agent's face,
+for ``meeting``); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
+``/decision/recognition`` (Recognition) and, in ``meeting``, ``/avatars/<name>/joint_states``.
 """
 
 from __future__ import annotations
 
+import os
 import random
 import time
+from importlib.resources import files
+from pathlib import Path
+
+import numpy as np
 
 from cambio import messages as m
+from cambio.decision import AssociativeMemory, Attempt
+from cambio.decision.meeting import face_toward
+from cambio.kinematics import JOINT_NAMES, HeadDescription, tilt_pose
 from cambio.messages import topics
+from cambio.render.scene import Scene, load_scene
 from cambio.runtime import KeepAll, Latest, Node, Param
+from cambio.vision.features import LAYOUT
 
 FINAL_PHASES = frozenset({"fixated", "unreachable", "no_surface", "invalid", "fault"})
+PARTICIPANT_REFRESH_S = 1.0
+"""Participants' joints are sent again after this long even when unchanged (late joiners)."""
+PARTICIPANT_MOVE_RAD = 1e-3
+"""A participant's joints are sent when one of them changes by more than this."""
 
 
 class DecisionNode(Node):
+    """Where to look next and recognition (see the module docstring)."""
+
     PARAMS = (
-        Param("mode", str, "scan", "what to look at", choices=("idle", "scan", "sequence")),
+        Param("mode", str, "scan", "what to look at",
+              choices=("idle", "scan", "sequence", "meeting")),
         Param("sequence", list, [], "object names for mode sequence"),
         Param("dwell_s", float, 1.5, "seconds to keep looking after a fixation", min=0.0),
-        Param("timeout_s", float, 5.0, "seconds to wait for a request's answer", min=0.1),
+        Param("timeout_s", float, 5.0, "seconds to wait for a request's answer, and then for "
+              "its recognition", min=0.1),
         Param("rate_hz", float, 20.0, "decision rate (Hz)", min=0.1),
+        Param("recognize", bool, True, "recognize (or learn) what each fixation shows"),
+        Param("threshold", float, 0.85, "activation at which a pattern is recognized",
+              min=0.0, max=1.0),
+        Param("tries", int, 3, "looks below threshold before an object is learned", min=1),
+        Param("memory_file", str, "", "associative memory (JSON) loaded at start and written "
+              "when an object is learned ('' = none: learned objects are forgotten at exit)"),
+        Param("participants_look", bool, True, "in mode meeting, the participants turn toward "
+              "the agent"),
+        Param("scene", str, "", "scene file of the participants' poses ('' = the default "
+              "scene); the environment's"),
+        Param("head", str, "", "the agent's head description ('' = the default head)"),
     )
 
     def on_start(self) -> None:
-        self.scene_objects: list[str] = []
+        self._unsaved = False  # first: on_shutdown runs even when on_start fails
+        self.scene_objects: list[m.SceneObject] = []
         self.index = -1
         self.current = ""
         # request ids are shared with other requesters (cambio look): start somewhere random
         self.request_id = random.randrange(1 << 30)
         self.waiting_since: float | None = None
         self.next_at = time.monotonic() + 1.0  # let the graph come up
+        self.memory = self._load_memory()
+        self.attempt: Attempt | None = None
+        self._attempt_since = 0.0
+        self._features_after = 0.0
+        self._bad_layout_warned = False
+        self.head = HeadDescription.load(self.params["head"]) if self.params["head"] else \
+            HeadDescription()
+        self._participants: Scene | None = None
+        self._agent_joints: dict[str, float] = dict.fromkeys(JOINT_NAMES, 0.0)
+        self._sent: dict[str, tuple[np.ndarray, float]] = {}
+        if self.params["mode"] == "meeting":
+            self._load_participants()
         self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
         self.subscribe(topics.GAZE_STATE, m.GazeState, self.on_state, queue=KeepAll())
+        self.subscribe(topics.FEATURES, m.Features, self.on_features, queue=Latest(1))
+        self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
         self.advertise(topics.ATTENTION_REQUEST, m.AttentionRequest)
+        self.advertise(topics.RECOGNITION, m.Recognition)
         self.timer(self.params["rate_hz"], self.tick)
 
+    def on_param_changed(self, name: str, value) -> None:
+        if name in ("threshold", "tries"):
+            setattr(self.memory, name, value)
+        elif name == "mode" and value == "meeting" and self._participants is None:
+            try:
+                self._load_participants()
+            except ValueError as exc:
+                self.log.error("meeting: participants will not turn: %s", exc)
+
+    def on_shutdown(self) -> None:
+        if self._unsaved:
+            self._save_memory()
+
+    # --- memory ----------------------------------------------------------------------------
+
+    def _load_memory(self) -> AssociativeMemory:
+        p, path = self.params, self.params["memory_file"]
+        if path and os.path.exists(path):
+            memory = AssociativeMemory.load(path, LAYOUT, p["threshold"], p["tries"])
+            self.log.info("memory %s: %d patterns (%s)", path, len(memory.patterns),
+                          ", ".join(memory.labels()) or "none")
+            return memory
+        if path:
+            self.log.info("memory %s does not exist yet: starting empty; it is written when "
+                          "an object is learned", path)
+        return AssociativeMemory(LAYOUT, p["threshold"], p["tries"])
+
+    def _save_memory(self) -> None:
+        path = self.params["memory_file"]
+        if not path:
+            return
+        try:
+            self.memory.save(Path(path))
+            self._unsaved = False
+        except ValueError as exc:  # MemoryFileError: cannot write; keep running
+            self.log.error("%s", exc)
+
+    # --- inputs ----------------------------------------------------------------------------
+
     def on_scene(self, msg: m.Scene) -> None:
-        self.scene_objects = [o.name for o in msg.objects if o.shape != "plane"]
+        self.scene_objects = [o for o in msg.objects if o.shape != "plane"]
+
+    def on_joints(self, msg: m.JointState) -> None:
+        self._agent_joints.update((n, p) for n, p in zip(msg.name, msg.position, strict=False)
+                                  if n in self._agent_joints)
 
     def on_state(self, msg: m.GazeState) -> None:
         if self.waiting_since is None or msg.request_id != self.request_id:
@@ -60,23 +167,70 @@ class DecisionNode(Node):
                           else "")
             self.waiting_since = None
             self.next_at = time.monotonic() + self.params["dwell_s"]
+            if msg.phase == "fixated" and self.params["recognize"]:
+                self.attempt = self.memory.attempt(self.current)
+                self._attempt_since = time.monotonic()
+                self._features_after = msg.header.stamp
+
+    def on_features(self, msg: m.Features) -> None:
+        """One look for the recognition in progress: features of eye images taken after the
+        fixation."""
+        if self.attempt is None or msg.header.stamp < self._features_after:
+            return
+        if list(msg.layout) != list(self.memory.layout):
+            if not self._bad_layout_warned:
+                self._bad_layout_warned = True
+                self.log.warning("features with a layout of %d entries that the memory does "
+                                 "not use (%d entries); ignored", len(msg.layout),
+                                 len(self.memory.layout))
+            return
+        try:
+            outcome = self.attempt.look(msg.vector)
+        except ValueError as exc:
+            self.log.warning("features ignored: %s", exc)
+            return
+        if not outcome.final:
+            return
+        self.attempt = None
+        learned = outcome.status == "learned"
+        self.log.info("%s: %s %s (activation %.3f, %d looks)", self.current,
+                      "learned as" if learned else "recognized as", outcome.label,
+                      outcome.activation, outcome.tries)
+        self.publish(topics.RECOGNITION, m.Recognition(
+            label=outcome.label, activation=outcome.activation, learned=learned,
+            object=self.current, request_id=self.request_id, tries=outcome.tries))
+        if learned:
+            self._unsaved = True
+            self._save_memory()
+
+    # --- choosing ---------------------------------------------------------------------------
 
     def targets(self) -> list[str]:
         mode = self.params["mode"]
         if mode == "scan":
-            return self.scene_objects
+            return [o.name for o in self.scene_objects]
         if mode == "sequence":
             return [str(name) for name in self.params["sequence"]]
+        if mode == "meeting":
+            return [o.name for o in self.scene_objects if o.shape == "avatar"]
         return []
 
     def tick(self) -> None:
         now = time.monotonic()
+        if self.params["mode"] == "meeting" and self.params["participants_look"]:
+            self.turn_participants(now)
         if self.waiting_since is not None:
             if now - self.waiting_since < self.params["timeout_s"]:
                 return
             self.log.warning("%s: no answer within %.1f s, moving on", self.current,
                              self.params["timeout_s"])
             self.waiting_since = None
+        if self.attempt is not None:
+            if now - self._attempt_since < self.params["timeout_s"]:
+                return
+            self.log.warning("%s: no features to recognize within %.1f s, moving on",
+                             self.current, self.params["timeout_s"])
+            self.attempt = None
         targets = self.targets()
         if now < self.next_at or not targets:
             return
@@ -86,3 +240,28 @@ class DecisionNode(Node):
         self.publish(topics.ATTENTION_REQUEST, m.AttentionRequest(
             kind="object", object=self.current, request_id=self.request_id))
         self.waiting_since = now
+
+    # --- meeting ---------------------------------------------------------------------------
+
+    def _load_participants(self) -> None:
+        path = self.params["scene"] or str(files("cambio.launch") / "scenes" / "default.yaml")
+        self._participants = load_scene(path)
+        for av in self._participants.avatars:
+            self.advertise(topics.avatar_joint_states(av.name), m.JointState)
+
+    def turn_participants(self, now: float) -> None:
+        """Send each participant's joints facing the agent's face (between its eyes)."""
+        if self._participants is None:
+            return
+        face = tilt_pose(self.head, self._agent_joints)[:3, 3]
+        for av in self._participants.avatars:
+            joints = face_toward(av.head, av.base, face)
+            q = np.array([joints[n] for n in JOINT_NAMES])
+            last = self._sent.get(av.name)
+            if (last is not None and np.max(np.abs(q - last[0])) <= PARTICIPANT_MOVE_RAD
+                    and now - last[1] < PARTICIPANT_REFRESH_S):
+                continue
+            self._sent[av.name] = (q, now)
+            self.publish(topics.avatar_joint_states(av.name), m.JointState(
+                name=list(JOINT_NAMES), position=[float(x) for x in q],
+                velocity=[0.0] * len(JOINT_NAMES)))

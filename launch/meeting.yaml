@@ -1,0 +1,26 @@
+# Thesis experiment 3 (§6.3, Fig. 6.4): attention in a group. A virtual meeting around a round
+# table: the agent, the speaker, turns head and eyes to each participant in turn (alice on its
+# left, bob across the table, carol on its right), and the participants turn toward it.
+#   cambio launch meeting                    # from the repository root
+#   cambio launch meeting scene:=PATH/meeting.yaml
+# Watch: cambio topic echo /gaze/state, cambio snapshot (the overview camera).
+arguments:
+  - {name: scene, default: launch/scenes/meeting.yaml, description: "the meeting's scene file"}
+  - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
+  - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis or human"}
+  - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
+  - {name: rate_hz, default: 30.0, description: "eye-camera render rate (Hz)"}
+  - {name: recognize, default: "true", description: "recognize (or learn) each participant's face"}
+  - {name: memory_file, default: "", description: "associative memory file (JSON) kept across runs ('' = none)"}
+
+include:
+  - file: default.yaml
+    arguments:
+      scene: $(arg scene)
+      backend: $(arg backend)
+      policy: $(arg policy)
+      port: $(arg port)
+      rate_hz: $(arg rate_hz)
+      recognize: $(arg recognize)
+      memory_file: $(arg memory_file)
+      decision_mode: meeting

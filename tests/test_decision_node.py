@@ -1,0 +1,156 @@
+"""The decision node in real processes: recognition of what each fixation shows, its memory
+file across restarts, and the meeting mode of experiment 3 (thesis §6.3)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from cambio import messages as m
+from cambio.decision.meeting import face_toward
+from cambio.kinematics import JOINT_NAMES, HeadDescription, eye_axes, tilt_pose
+from cambio.messages import topics
+from cambio.render.scene import load_scene
+from cambio.runtime import GraphClient, Registry
+from cambio.vision.features import LAYOUT
+from tests.support.graph import free_tcp_endpoint, graph_env, launched
+
+MEETING = Path(__file__).resolve().parents[1] / "launch" / "scenes" / "meeting.yaml"
+BALL = np.linspace(0.1, 1.0, len(LAYOUT), dtype=np.float32)  # a pattern's features
+CUBE = BALL[::-1].copy()  # another's
+
+
+@contextlib.contextmanager
+def decision_node(master: str, *params: str) -> Iterator[subprocess.Popen]:
+    """The decision node alone (``cambio run decision``), Ctrl-C'd on the way out."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cambio.runtime.run", "--type", "decision", "--name", "decision",
+         "dwell_s:=0.2", *params], env=graph_env(master), stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise
+
+
+def fixate_and_show(c: GraphClient, vector: np.ndarray, looks: int) -> m.Recognition:
+    """Answer the node's next attention request with a fixation, then publish ``looks``
+    feature vectors taken after it; the recognition it publishes."""
+    req = c.wait_for(topics.ATTENTION_REQUEST, timeout=10)
+    c.publish(topics.GAZE_STATE, m.GazeState(phase="fixated", request_id=req.request_id,
+                                             event="motion_done"))
+    time.sleep(0.01)
+    for _ in range(looks):
+        c.spin_for(0.15)  # the node keeps the latest features only: one look at a time
+        c.publish(topics.FEATURES, m.Features(header=m.Header(stamp=time.time()),
+                                              vector=vector, layout=list(LAYOUT)))
+    rec = c.wait_for(topics.RECOGNITION, timeout=5)
+    assert rec.request_id == req.request_id and rec.object == req.object
+    return rec
+
+
+def test_a_fixated_object_is_learned_after_the_tries_then_recognized_also_after_a_restart(
+        tmp_path: Path) -> None:
+    memory = tmp_path / "memory.json"
+    master = free_tcp_endpoint()
+    registry = Registry(master)
+    registry.start()
+    params = ("mode:=sequence", "sequence:=[ball, cube]", "tries:=3", f"memory_file:={memory}")
+    try:
+        with decision_node(master, *params), GraphClient(master=master) as c:
+            c.subscribe(topics.ATTENTION_REQUEST, m.AttentionRequest)
+            c.subscribe(topics.RECOGNITION, m.Recognition)
+            c.wait_for_subscribers(topics.FEATURES, timeout=20)
+            first = fixate_and_show(c, BALL, looks=3)
+            assert (first.label, first.learned, first.tries) == ("ball", True, 3)
+            cube = fixate_and_show(c, CUBE, looks=3)
+            assert (cube.label, cube.learned) == ("cube", True) and cube.activation < 0.85
+            again = fixate_and_show(c, BALL * 1.01, looks=1)
+            assert (again.label, again.learned, again.tries) == ("ball", False, 1)
+            assert again.activation > 0.99
+        saved = json.loads(memory.read_text())
+        assert [p["label"] for p in saved["patterns"]] == ["ball", "cube"]
+        with decision_node(master, *params), GraphClient(master=master) as c:
+            c.subscribe(topics.ATTENTION_REQUEST, m.AttentionRequest)
+            c.subscribe(topics.RECOGNITION, m.Recognition)
+            c.wait_for_subscribers(topics.FEATURES, timeout=20)
+            rec = fixate_and_show(c, BALL, looks=1)
+            assert (rec.label, rec.learned) == ("ball", False)
+    finally:
+        registry.stop()
+
+
+def test_a_bad_memory_file_stops_the_node_with_one_line_naming_it(tmp_path: Path) -> None:
+    bad = tmp_path / "memory.json"
+    bad.write_text('{"format": "cambio/associative-memory", "version": 1, "layout": ["x"]}')
+    master = free_tcp_endpoint()
+    registry = Registry(master)
+    registry.start()
+    try:
+        with decision_node(master, f"memory_file:={bad}") as proc:
+            out, _ = proc.communicate(timeout=30)
+    finally:
+        registry.stop()
+    assert proc.returncode == 2, out
+    assert f"memory file '{bad}': its feature layout differs" in out
+    assert "Traceback" not in out
+
+
+def _gaze_error(head: HeadDescription, base: np.ndarray, joints: dict[str, float],
+                point: np.ndarray) -> float:
+    """Largest angle (rad) between an eye's optical axis and the direction to ``point``."""
+    errors = []
+    for centre, axis in eye_axes(head, joints, base).values():
+        to = (point - centre) / np.linalg.norm(point - centre)
+        errors.append(float(np.arccos(np.clip(axis @ to, -1.0, 1.0))))
+    return max(errors)
+
+
+def test_face_toward_turns_each_participant_of_the_meeting_to_the_agent() -> None:
+    scene = load_scene(MEETING)
+    agent_face = tilt_pose(HeadDescription(), dict.fromkeys(JOINT_NAMES, 0.0))[:3, 3]
+    for av in scene.avatars:
+        before = _gaze_error(av.head, av.base, dict(av.joints), agent_face)
+        joints = face_toward(av.head, av.base, agent_face)
+        assert all(av.head.limits[n].contains(joints[n], 1e-9) for n in JOINT_NAMES)
+        assert _gaze_error(av.head, av.base, joints, agent_face) < 1e-6, av.name
+        if av.name != "bob":  # bob sits across the table, facing the agent already
+            assert before > np.radians(20), av.name
+    behind = scene.avatars[0].base[:3, 3] - 2.0 * scene.avatars[0].base[:3, 0]
+    joints = face_toward(scene.avatars[0].head, scene.avatars[0].base, behind)
+    assert abs(joints["neck_pan"]) == scene.avatars[0].head.limits["neck_pan"].upper
+
+
+def test_meeting_the_agent_looks_at_each_participant_in_turn_and_they_look_back() -> None:
+    scene = load_scene(MEETING)
+    bob = scene.avatar("bob")
+    args = {"rate_hz": 15, "recognize": "false", "scene": MEETING}
+    with launched("meeting", args) as graph, GraphClient(master=graph.master) as c:
+        c.subscribe(topics.avatar_joint_states("bob"), m.JointState)
+        looked = [mt.group(1) for mt in graph.wait_for_output(
+            r"\[decision\].* decision: (\w+): fixated", timeout=60, count=3)]
+        # the agent dwells on carol now; bob's joints are sent at least once a second
+        before = c.wait_for(topics.JOINT_STATES, timeout=5, msg_type=m.JointState)
+        c.inbox[topics.avatar_joint_states("bob")].clear()
+        bob_joints = c.wait_for(topics.avatar_joint_states("bob"), timeout=5).as_dict()
+        c.inbox[topics.JOINT_STATES].clear()
+        after = c.wait_for(topics.JOINT_STATES, timeout=5)
+    assert looked == ["alice", "bob", "carol"]
+    errors = [_gaze_error(bob.head, bob.base, bob_joints,
+                          tilt_pose(HeadDescription(), agent.as_dict())[:3, 3])
+              for agent in (before, after)]
+    assert min(errors) < np.radians(1.0), np.degrees(errors)
