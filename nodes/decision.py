@@ -11,7 +11,8 @@ Modes (parameter ``mode``):
   ``participants_look`` the participants turn head and eyes toward the agent's face as it
   moves: their joints (:func:`cambio.decision.meeting.face_toward`, from each avatar's pose in
   the scene file ``scene``) go out on ``/avatars/<name>/joint_states`` whenever they change,
-  and once a second in any case.
+  and once a second in any case; the first request waits until each participant has been
+  sent its joints (once the environment subscribes).
 
 After a request, the node waits for its answer on ``/gaze/state`` (fixated, unreachable,
 no_surface, invalid or fault), then dwells ``dwell_s`` seconds before the next; a request that
@@ -232,7 +233,7 @@ class DecisionNode(Node):
                              self.current, self.params["timeout_s"])
             self.attempt = None
         targets = self.targets()
-        if now < self.next_at or not targets:
+        if now < self.next_at or not targets or not self._participants_ready():
             return
         self.index = (self.index + 1) % len(targets)
         self.current = targets[self.index]
@@ -249,12 +250,23 @@ class DecisionNode(Node):
         for av in self._participants.avatars:
             self.advertise(topics.avatar_joint_states(av.name), m.JointState)
 
+    def _participants_ready(self) -> bool:
+        """In mode meeting, whether every participant has been turned toward the agent (so
+        the agent does not look at a participant still facing the table)."""
+        if (self.params["mode"] != "meeting" or not self.params["participants_look"]
+                or self._participants is None):
+            return True
+        return all(av.name in self._sent for av in self._participants.avatars)
+
     def turn_participants(self, now: float) -> None:
         """Send each participant's joints facing the agent's face (between its eyes)."""
         if self._participants is None:
             return
         face = tilt_pose(self.head, self._agent_joints)[:3, 3]
         for av in self._participants.avatars:
+            topic = topics.avatar_joint_states(av.name)
+            if not self.has_subscribers(topic):
+                continue  # sent as soon as the environment listens
             joints = face_toward(av.head, av.base, face)
             q = np.array([joints[n] for n in JOINT_NAMES])
             last = self._sent.get(av.name)
@@ -262,6 +274,6 @@ class DecisionNode(Node):
                     and now - last[1] < PARTICIPANT_REFRESH_S):
                 continue
             self._sent[av.name] = (q, now)
-            self.publish(topics.avatar_joint_states(av.name), m.JointState(
+            self.publish(topic, m.JointState(
                 name=list(JOINT_NAMES), position=[float(x) for x in q],
                 velocity=[0.0] * len(JOINT_NAMES)))
