@@ -30,8 +30,8 @@ one stops the node, naming the problem) and written after each learned object, s
 objects survive restarts.
 
 Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState), ``/perception/features``
-(Features, latest only), ``/head/joint_states`` (JointState, latest only: the agent's face,
-for ``meeting``); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
+(Features, latest only) and, in ``meeting``, ``/head/joint_states`` (JointState, latest only:
+where the agent's face is); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
 ``/decision/recognition`` (Recognition) and, in ``meeting``, ``/avatars/<name>/joint_states``.
 """
 
@@ -109,7 +109,6 @@ class DecisionNode(Node):
         self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
         self.subscribe(topics.GAZE_STATE, m.GazeState, self.on_state, queue=KeepAll())
         self.subscribe(topics.FEATURES, m.Features, self.on_features, queue=Latest(1))
-        self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
         self.advertise(topics.ATTENTION_REQUEST, m.AttentionRequest)
         self.advertise(topics.RECOGNITION, m.Recognition)
         self.timer(self.params["rate_hz"], self.tick)
@@ -247,6 +246,7 @@ class DecisionNode(Node):
     def _load_participants(self) -> None:
         path = self.params["scene"] or str(files("cambio.launch") / "scenes" / "default.yaml")
         self._participants = load_scene(path)
+        self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
         for av in self._participants.avatars:
             self.advertise(topics.avatar_joint_states(av.name), m.JointState)
 
