@@ -1,11 +1,11 @@
 # Thesis experiment 3 (§6.3, Fig. 6.4): attention in a group. A virtual meeting around a round
 # table: the agent, the speaker, turns head and eyes to each participant in turn (alice on its
 # left, bob across the table, carol on its right), and the participants turn toward it.
-#   cambio launch meeting                    # from the repository root
-#   cambio launch meeting scene:=PATH/meeting.yaml
+#   cambio launch meeting
+#   cambio launch meeting scene:=PATH/my_meeting.yaml
 # Watch: cambio topic echo /gaze/state, cambio snapshot (the overview camera).
 arguments:
-  - {name: scene, default: launch/scenes/meeting.yaml, description: "the meeting's scene file"}
+  - {name: scene, default: meeting, description: "the meeting's scene (a file, or a packaged scene's name)"}
   - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
   - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis or human"}
   - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}

@@ -40,7 +40,6 @@ from __future__ import annotations
 import os
 import random
 import time
-from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
@@ -244,8 +243,7 @@ class DecisionNode(Node):
     # --- meeting ---------------------------------------------------------------------------
 
     def _load_participants(self) -> None:
-        path = self.params["scene"] or str(files("cambio.launch") / "scenes" / "default.yaml")
-        self._participants = load_scene(path)
+        self._participants = load_scene(self.params["scene"])
         self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
         for av in self._participants.avatars:
             self.advertise(topics.avatar_joint_states(av.name), m.JointState)

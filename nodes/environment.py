@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import math
 import time
-from importlib.resources import files
-from pathlib import Path
 
 from cambio import messages as m
 from cambio.kinematics import JOINT_NAMES, HeadDescription
@@ -37,14 +35,10 @@ from cambio.runtime import Latest, Node, Param
 SCENE_PARAMS = ("scene", "head")
 
 
-def default_scene_path() -> Path:
-    """The default scene shipped with the package (``cambio.launch/scenes/default.yaml``)."""
-    return Path(str(files("cambio.launch") / "scenes" / "default.yaml"))
-
-
 def load_setup(scene: str, head: str) -> tuple[Scene, HeadDescription]:
-    """The scene and the agent's head description from file paths ('' = the defaults)."""
-    loaded = load_scene(scene or default_scene_path())
+    """The scene and the agent's head description from file paths ('' = the defaults; a bare
+    scene name such as ``meeting`` is a packaged scene)."""
+    loaded = load_scene(scene)
     try:
         description = HeadDescription.load(head) if head else HeadDescription()
     except ValueError as exc:  # names the file
@@ -66,7 +60,7 @@ class EnvironmentNode(Node):
     """Renders the scene from the agent's eyes and an overview camera (see module docstring)."""
 
     PARAMS = (
-        Param("scene", str, "", "scene file (YAML); '' = the default scene"),
+        Param("scene", str, "", "scene file (YAML) or packaged scene name; '' = the default scene"),
         Param("head", str, "", "head description (YAML); '' = the default head"),
         Param("rate_hz", float, 30.0, "eye-camera render rate without joint changes (Hz)",
               min=0.1),

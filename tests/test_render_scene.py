@@ -10,14 +10,13 @@ import pytest
 import yaml
 
 from cambio.kinematics import HeadDescription, eye_poses
-from cambio.nodes.environment import default_scene_path
 from cambio.render import SceneError, load_scene, parse_scene
 
 SCENES = Path(__file__).resolve().parents[1] / "launch" / "scenes"
 
 
 def test_default_scene_has_objects_within_the_heads_reach_and_a_second_avatar() -> None:
-    scene = load_scene(default_scene_path())
+    scene = load_scene("")  # the packaged default scene
     head = HeadDescription()
     reach_pan = head.limits["neck_pan"].upper + head.limits["left_eye_pan"].upper
     reach_tilt = head.limits["neck_tilt"].upper + head.limits["eye_tilt"].upper
@@ -128,3 +127,15 @@ def test_unreadable_and_invalid_yaml_files(tmp_path: Path) -> None:
     bad.write_bytes(b"objects: []\n\xff\n")
     with pytest.raises(SceneError, match=r"bad.yaml: not UTF-8 text \(byte 0xff at offset 12\)"):
         load_scene(bad)
+
+
+def test_a_packaged_scene_is_found_by_name(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)  # not the repository root: names resolve to package data
+    assert {a.name for a in load_scene("meeting").avatars} >= {"alice", "bob", "carol"}
+    assert [a.name for a in load_scene("meeting.yaml").avatars] == [
+        a.name for a in load_scene("meeting").avatars]
+    own = tmp_path / "meeting.yaml"  # a file of the user's own wins over the packaged one
+    own.write_text("objects:\n  - {name: ball, shape: sphere, radius: 0.1, position: [1, 0, 0]}\n")
+    assert [o.name for o in load_scene("meeting.yaml").objects] == ["ball"]
+    with pytest.raises(SceneError, match="no_such_scene"):
+        load_scene("no_such_scene")

@@ -12,7 +12,8 @@ from cambio.kinematics import JOINT_NAMES
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("snapshot", help="render a scene to PNG files", description=__doc__)
-    p.add_argument("--scene", default="", help="scene file (default: the default scene)")
+    p.add_argument("--scene", default="", help="scene file, or a packaged scene by name such as "
+                                               "meeting (default: the default scene)")
     p.add_argument("--head", default="", help="head description file (default: the default head)")
     p.add_argument("--out", default=".", help="directory for overview.png, left.png, right.png")
     p.add_argument("--joint-deg", action="append", default=[], metavar="NAME=DEG",

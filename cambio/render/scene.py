@@ -34,6 +34,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
+from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -136,11 +137,28 @@ def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
 
 
+def scene_path(scene: str | Path) -> Path:
+    """Where a scene argument points: ``''`` is the packaged default scene; an existing path is
+    itself; a bare name such as ``meeting`` is the packaged ``scenes/meeting.yaml``; anything
+    else is taken as a path (and reported as missing when read)."""
+    text = str(scene)
+    packaged = Path(str(files("cambio.launch") / "scenes"))
+    if not text:
+        return packaged / "default.yaml"
+    path = Path(text)
+    if not path.exists() and path.parent == Path("."):
+        candidate = packaged / (text if text.endswith(".yaml") else f"{text}.yaml")
+        if candidate.exists():
+            return candidate
+    return path
+
+
 def load_scene(path: str | Path) -> Scene:
-    """Read and validate a scene file (raises :class:`SceneError`)."""
+    """Read and validate a scene file, or a packaged scene by name (see :func:`scene_path`);
+    raises :class:`SceneError`."""
     import yaml
 
-    path = Path(path)
+    path = scene_path(path)
     try:
         data = yaml.safe_load(path.read_text())
     except OSError as exc:
