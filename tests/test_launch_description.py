@@ -250,6 +250,12 @@ def test_cli_show_and_rejection(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert main(["launch", "demo", "rate_hz:=3", "--show"]) == 0
     shown = capsys.readouterr().out
     assert "name: counter" in shown and "rate_hz: 3.0" in shown
+    assert main(["launch", "demo", "--show", "rate_hz:=4", "--kill-timeout", "1", "text:=hi"]) == 0
+    shown = capsys.readouterr().out
+    assert "rate_hz: 4.0" in shown and "text: hi" in shown
+    with pytest.raises(SystemExit):
+        main(["launch", "demo", "--show", "rate_hz"])
+    assert "unrecognized arguments: rate_hz" in capsys.readouterr().err
     bad = write(tmp_path, "bad.yaml", f"nodes: [{COUNTER}, {{name: x, type: demo_counter, "
                 "respawn: {delay_s: -2}}]\n")
     assert main(["launch", str(bad)]) == 2

@@ -188,6 +188,18 @@ def test_a_node_without_registry_fails_with_a_clear_message() -> None:
     assert "no graph registry answers" in out.stderr
 
 
+def test_cambio_run_takes_the_node_type_as_its_first_argument(graph: HandGraph) -> None:
+    env = dict(os.environ, CAMBIO_MASTER=graph.master)
+    graph.procs["ticker"] = subprocess.Popen(
+        [sys.executable, "-m", "cambio.cli.main", "run", "demo_counter", "--name", "ticker",
+         "text:=positional"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    with GraphClient(master=graph.master) as c:
+        assert c.wait_for("/demo/count", timeout=15).text == "positional"
+    missing = subprocess.run([sys.executable, "-m", "cambio.cli.main", "run", "text:=x"],
+                             env=env, capture_output=True, text=True, timeout=30)
+    assert missing.returncode == 2 and "give the node type" in missing.stderr
+
+
 def test_bad_parameter_on_the_command_line_is_refused(graph: HandGraph) -> None:
     proc = graph.run("demo_counter", "counter", "rate_hz:=fast")
     assert proc.wait(15) == 2

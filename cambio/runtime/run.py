@@ -30,8 +30,9 @@ def parse_assignments(items: list[str]) -> dict[str, str]:
     return out
 
 
-def add_node_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--type", required=True, help="node type (see NODE_TYPES) or module:Class")
+def add_node_arguments(parser: argparse.ArgumentParser, type_required: bool = True) -> None:
+    parser.add_argument("--type", required=type_required,
+                        help="node type (see NODE_TYPES) or module:Class")
     parser.add_argument("--name", help="node name (default: the type, or the class name "
                                        "lowercased for module:Class)")
     parser.add_argument("--namespace", default="", help="prefix of the node and its topics")
