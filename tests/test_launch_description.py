@@ -3,6 +3,8 @@ file, the key path and what was expected; arguments, includes and namespaces res
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import textwrap
 from pathlib import Path
 
@@ -264,3 +266,14 @@ def test_cli_show_and_rejection(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert "started" not in err
     assert main(["launch", "no_such_launch_file"]) == 2
     assert "no launch file 'no_such_launch_file'" in capsys.readouterr().err
+
+
+def test_a_node_type_from_the_current_directory(tmp_path: Path) -> None:
+    """`cambio launch` (the console script) imports ``module:Class`` types found where it runs."""
+    (tmp_path / "my_nodes.py").write_text("from cambio.nodes.demo import CounterTalker as Ticker\n")
+    write(tmp_path, "mine.yaml", "nodes: [{name: t, type: 'my_nodes:Ticker'}]\n")
+    script = Path(sys.executable).with_name("cambio")
+    out = subprocess.run([str(script), "launch", "mine.yaml", "--show"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "type: my_nodes:Ticker" in out.stdout

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 COMMANDS = (
@@ -32,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if os.getcwd() not in sys.path:  # node types in the current directory, as `python -m` finds
+        sys.path.append(os.getcwd())
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     # argparse takes the name:=value positionals in one run: those after an option land here
