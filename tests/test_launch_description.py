@@ -258,6 +258,10 @@ def test_cli_show_and_rejection(tmp_path: Path, capsys: pytest.CaptureFixture[st
     with pytest.raises(SystemExit):
         main(["launch", "demo", "--show", "rate_hz"])
     assert "unrecognized arguments: rate_hz" in capsys.readouterr().err
+    for timeout in ("-1", "nan", "soon"):
+        with pytest.raises(SystemExit):
+            main(["launch", "demo", "--kill-timeout", timeout])
+        assert f"--kill-timeout: expected seconds >= 0, got '{timeout}'" in capsys.readouterr().err
     bad = write(tmp_path, "bad.yaml", f"nodes: [{COUNTER}, {{name: x, type: demo_counter, "
                 "respawn: {delay_s: -2}}]\n")
     assert main(["launch", str(bad)]) == 2

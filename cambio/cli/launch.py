@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 import yaml
@@ -34,10 +35,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "else tcp://127.0.0.1:11311)")
     parser.add_argument("--show", action="store_true",
                         help="print the resolved description and exit without starting anything")
-    parser.add_argument("--kill-timeout", type=float, default=DEFAULT_KILL_TIMEOUT_S,
+    parser.add_argument("--kill-timeout", type=_seconds, default=DEFAULT_KILL_TIMEOUT_S,
                         metavar="S", help="seconds between SIGINT and SIGKILL on shutdown "
                         "(default %(default)s)")
     parser.set_defaults(func=run, parser=parser)
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {text!r}")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
