@@ -109,6 +109,22 @@ def test_node_info_reports_subscription_counters(demo: LaunchedGraph) -> None:
     assert "/demo/count:" in out.stdout and "malformed: 0" in out.stdout
 
 
+@pytest.mark.parametrize("args,expected", [
+    (["topic", "echo", "/demo/count", "-n", "-1"], "-n/--count: expected a count >= 0"),
+    (["topic", "echo", "/demo/count", "--timeout", "nan"], "--timeout: expected seconds >= 0"),
+    (["topic", "hz", "/demo/count", "--duration", "-1"], "--duration: expected seconds >= 0"),
+    (["topic", "hz", "/demo/count", "--window", "1"], "--window: expected at least 2 messages"),
+    (["topic", "pub", "/demo/say", "{}", "--rate", "-5"], "--rate: expected a rate >= 0 Hz"),
+    (["topic", "pub", "/demo/say", "{}", "--times", "0"], "--times: expected a count >= 1"),
+    (["topic", "pub", "/demo/say", "{}", "--wait", "soon"], "--wait: expected seconds >= 0"),
+])
+def test_bad_option_values_are_refused(args: list[str], expected: str,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(args)
+    assert expected in capsys.readouterr().err
+
+
 def test_every_verb_has_help() -> None:
     parser = build_parser()
     verbs = parser._subparsers._group_actions[0].choices  # type: ignore[union-attr]

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import statistics
 import sys
 import time
@@ -20,6 +21,22 @@ from cambio.messages import Message, MessageError, message_type
 from cambio.runtime import GraphClient, Registry, master_endpoint
 from cambio.runtime.transport import RequestTimeout
 from cambio.yamlerror import yaml_error_line
+
+
+def _at_least(kind: type, low: float, what: str) -> Any:
+    """An argparse type: a finite ``kind`` >= ``low``, else an error saying ``what``."""
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value >= low):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+    return parse
+
+
+SECONDS = _at_least(float, 0.0, "seconds >= 0 (0 = no limit)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,19 +63,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     verb(topic, "list", topic_list, "list topics with their type, publishers and subscribers")
     echo = verb(topic, "echo", topic_echo, "print messages of a topic (arrays summarised)")
     echo.add_argument("topic")
-    echo.add_argument("-n", "--count", type=int, default=0, help="stop after N messages")
-    echo.add_argument("--timeout", type=float, default=0.0, help="give up after S seconds")
+    echo.add_argument("-n", "--count", type=_at_least(int, 0, "a count >= 0 (0 = no limit)"),
+                      default=0, help="stop after N messages")
+    echo.add_argument("--timeout", type=SECONDS, default=0.0, help="give up after S seconds")
     hz = verb(topic, "hz", topic_hz, "measure the publish rate of a topic")
     hz.add_argument("topic")
-    hz.add_argument("--window", type=int, default=100, help="messages in the rate window")
-    hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds")
+    hz.add_argument("--window", type=_at_least(int, 2, "at least 2 messages"), default=100,
+                    help="messages in the rate window")
+    hz.add_argument("--duration", type=SECONDS, default=0.0, help="stop after S seconds")
     pub = verb(topic, "pub", topic_pub, "publish a message given as YAML fields")
     pub.add_argument("topic")
     pub.add_argument("fields", help="the message fields as YAML, e.g. '{value: 3, text: hi}'")
     pub.add_argument("--type", help="message type (default: the topic's type in the graph)")
-    pub.add_argument("--rate", type=float, default=0.0, help="repeat at this rate (Hz)")
-    pub.add_argument("--times", type=int, default=1, help="how many messages (with --rate)")
-    pub.add_argument("--wait", type=float, default=5.0, help="seconds to wait for a subscriber")
+    pub.add_argument("--rate", type=_at_least(float, 0.0, "a rate >= 0 Hz (0 = once)"),
+                     default=0.0, help="repeat at this rate (Hz)")
+    pub.add_argument("--times", type=_at_least(int, 1, "a count >= 1"), default=1,
+                     help="how many messages (with --rate)")
+    pub.add_argument("--wait", type=_at_least(float, 0.0, "seconds >= 0"), default=5.0,
+                     help="seconds to wait for a subscriber")
 
     param = sub.add_parser("param", help="parameters of a running node", description="Get or "
                            "set a running node's parameters.").add_subparsers(dest="action",
