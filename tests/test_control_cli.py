@@ -47,6 +47,8 @@ def test_look_usage_errors() -> None:
     assert out.returncode == 2 and "--pixel needs --camera" in out.stderr
     out = cambio("look", "--object", "ball", "--direct", "--timeout", "1")
     assert out.returncode == 2 and "needs perception" in out.stderr
+    out = cambio("look", "--world", "1", "0", "0", "--timeout", "-1")
+    assert out.returncode == 2 and "--timeout needs seconds > 0, got -1.0" in out.stderr
 
 
 def test_experiment_1_scenario_moves_the_joints_the_thesis_says(tmp_path: Path) -> None:

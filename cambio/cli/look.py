@@ -55,6 +55,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _spec(args: argparse.Namespace) -> TargetSpec:
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        args.parser.error(f"--timeout needs seconds > 0, got {args.timeout}")
     if args.pixel is not None:
         if args.camera is None:
             args.parser.error("--pixel needs --camera")
