@@ -121,3 +121,12 @@ def test_overrides_and_namespaces_reach_the_nodes(tmp_path: Path) -> None:
             assert isinstance(msg, Count) and msg.text == "hello there"
             heard = client.wait_for("/robot/demo/heard", lambda m: m.value > 0, timeout=10)
             assert heard.value > 0  # the listener hears the counter inside its namespace
+
+
+def test_ctrl_c_while_the_nodes_are_still_starting_is_an_orderly_shutdown() -> None:
+    """A graph stopped at once: nodes still importing end quietly, with no traceback."""
+    with launched("default") as graph:
+        graph.wait_for_output(r"^\[launch\] started decision", timeout=15)
+        code = graph.stop()
+    assert code == 0, graph.output()
+    assert "Traceback" not in graph.output()

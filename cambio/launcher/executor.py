@@ -8,7 +8,8 @@ each node's output line by line with a ``[name]`` prefix, and supervises:
   ``max_retries`` times;
 - a node that ends for good with a non-zero exit status marks the graph as failed;
 - when a ``required`` node ends for good, the whole graph is shut down (and has failed);
-- SIGINT or SIGTERM to the launcher shuts the graph down in order: SIGINT to every node, then
+- SIGINT or SIGTERM to the launcher shuts the graph down in order: SIGINT to every node (SIGTERM
+  to one that has not registered yet, still starting), then
   SIGKILL to whatever is left after ``kill_timeout_s`` (a second Ctrl-C kills at once).
 
 Whenever a node process ends, whatever it left in its process group is killed too, so no
@@ -45,8 +46,8 @@ RegistryFactory = Callable[[str], Any]
 
 
 def node_command(node: NodeDescription) -> list[str]:
-    """The command line that runs ``node`` (``python -m cambio.runtime.run ...``)."""
-    return [sys.executable, "-m", "cambio.runtime.run", "--type", node.type, "--name", node.name,
+    """The command line that runs ``node`` (``python -m cambio run ...``)."""
+    return [sys.executable, "-m", "cambio", "run", "--type", node.type, "--name", node.name,
             "--namespace", node.namespace, "--params", json.dumps(dict(node.parameters)),
             "--remap", json.dumps(dict(node.remap))]
 
@@ -90,6 +91,7 @@ class Executor:
         self.kill_timeout_s = kill_timeout_s
         self._command = command
         self._registry_factory = registry
+        self._registry: Any = None
         self._out = out or sys.stdout
         self._err = err or sys.stderr
         self._env = {**(os.environ if env is None else env), "CAMBIO_MASTER": master,
@@ -221,10 +223,20 @@ class Executor:
         self._say(f"shutting down: {reason}")
         self._stopping = True
         self._kill_at = time.monotonic() + self.kill_timeout_s
+        registered = set(getattr(self._registry, "nodes", None) or ())
         for child in self._children:
             child.respawn_at = None
             if child.popen is not None:
-                _signal_group(child.popen, signal.SIGINT)
+                _signal_group(child.popen, self._stop_signal(child, registered))
+
+    def _stop_signal(self, child: _Child, registered: set[str]) -> int:
+        """SIGINT, the orderly shutdown, for a node that is up. A node that has not yet
+        registered may still be inside Python's own start-up, where SIGINT prints a traceback;
+        it has opened nothing yet, so SIGTERM ends it quietly (or, once its handlers are in,
+        in order like SIGINT)."""
+        if self._registry is not None and child.node.full_name not in registered:
+            return signal.SIGTERM
+        return signal.SIGINT
 
     def _kill_all(self, reason: str) -> None:
         self._kill_at = None
@@ -281,6 +293,7 @@ class Executor:
         except OSError as exc:
             raise LaunchError(str(exc)) from None
         self._say(f"registry at {self.master}")
+        self._registry = registry
         try:
             yield
         finally:
