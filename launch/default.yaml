@@ -5,7 +5,7 @@
 #   cambio launch default backend:=dynamixel port:=/dev/ttyUSB0
 arguments:
   - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
-  - {name: scene, default: "", description: "scene file ('' = the default scene)"}
+  - {name: scene, default: "", description: "scene file, or a packaged scene's name ('' = the default scene)"}
   - {name: head, default: "", description: "head description file ('' = the default head)"}
   - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis or human"}
   - {name: vergence_source, default: zbuffer, description: "target depth from the Z-buffer (zbuffer) or stereo disparity (disparity)"}
