@@ -118,6 +118,15 @@ def test_bad_scenario_files_name_the_problem(tmp_path: Path, content: str, messa
         load_scenario(path)
 
 
+def test_bad_command_line_is_refused_before_the_graph_starts(tmp_path: Path) -> None:
+    scenario = str(SCENARIOS / "experiment1.yaml")
+    out = cambio("scenario", scenario, "--json", str(tmp_path / "no_dir" / "r.json"))
+    assert out.returncode == 2 and f"no directory {tmp_path / 'no_dir'}" in out.stderr
+    out = cambio("scenario", scenario, "--json", str(tmp_path / "r.json"), "--start-timeout", "-1")
+    assert out.returncode == 2 and "--start-timeout must be > 0 s" in out.stderr
+    assert "graph output" not in out.stderr
+
+
 def test_shipped_scenarios_load() -> None:
     for path in sorted(SCENARIOS.glob("*.yaml")):
         assert load_scenario(path).targets

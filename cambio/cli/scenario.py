@@ -381,8 +381,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    json_dir = Path(args.json).parent
+    if not json_dir.is_dir():  # found before the run, not after it
+        print(f"cambio scenario: --json {args.json}: no directory {json_dir}", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.file)
+        _positive(args.start_timeout, "--start-timeout")
         results = run_scenario(scenario, args.launch, args.direct, args.start_timeout,
                                args.verbose)
     except ScenarioError as exc:
@@ -392,7 +397,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"cambio scenario: {exc}", file=sys.stderr)
         return 1
     out = {"scenario": str(args.file), "launch": args.launch, "results": results}
-    Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
+    try:
+        Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
+    except OSError as exc:
+        print(f"cambio scenario: cannot write {args.json}: {exc.strerror}; the results:\n"
+              f"{json.dumps(out)}", file=sys.stderr)
+        return 1
     failed = [i + 1 for i, r in enumerate(results) if r.get("as_expected") is False]
     if failed:
         print(f"cambio scenario: targets {failed} did not end as expected", file=sys.stderr)
