@@ -117,6 +117,8 @@ def test_node_info_reports_subscription_counters(demo: LaunchedGraph) -> None:
     (["topic", "pub", "/demo/say", "{}", "--rate", "-5"], "--rate: expected a rate >= 0 Hz"),
     (["topic", "pub", "/demo/say", "{}", "--times", "0"], "--times: expected a count >= 1"),
     (["topic", "pub", "/demo/say", "{}", "--wait", "soon"], "--wait: expected seconds >= 0"),
+    (["topic", "echo", "demo/count"], "expected a topic name such as /gaze/state, got 'demo/count'"),
+    (["topic", "hz", "/demo/"], "expected a topic name such as /gaze/state"),
 ])
 def test_bad_option_values_are_refused(args: list[str], expected: str,
                                        capsys: pytest.CaptureFixture[str]) -> None:

@@ -36,6 +36,12 @@ def _at_least(kind: type, low: float, what: str) -> Any:
     return parse
 
 
+def _topic_name(text: str) -> str:
+    if not text.startswith("/") or text.endswith("/") or "//" in text:
+        raise argparse.ArgumentTypeError(f"expected a topic name such as /gaze/state, got {text!r}")
+    return text
+
+
 SECONDS = _at_least(float, 0.0, "seconds >= 0 (0 = no limit)")
 
 
@@ -62,17 +68,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                            "running graph.").add_subparsers(dest="action", required=True)
     verb(topic, "list", topic_list, "list topics with their type, publishers and subscribers")
     echo = verb(topic, "echo", topic_echo, "print messages of a topic (arrays summarised)")
-    echo.add_argument("topic")
+    echo.add_argument("topic", type=_topic_name)
     echo.add_argument("-n", "--count", type=_at_least(int, 0, "a count >= 0 (0 = no limit)"),
                       default=0, help="stop after N messages")
     echo.add_argument("--timeout", type=SECONDS, default=0.0, help="give up after S seconds")
     hz = verb(topic, "hz", topic_hz, "measure the publish rate of a topic")
-    hz.add_argument("topic")
+    hz.add_argument("topic", type=_topic_name)
     hz.add_argument("--window", type=_at_least(int, 2, "at least 2 messages"), default=100,
                     help="messages in the rate window")
     hz.add_argument("--duration", type=SECONDS, default=0.0, help="stop after S seconds")
     pub = verb(topic, "pub", topic_pub, "publish a message given as YAML fields")
-    pub.add_argument("topic")
+    pub.add_argument("topic", type=_topic_name)
     pub.add_argument("fields", help="the message fields as YAML, e.g. '{value: 3, text: hi}'")
     pub.add_argument("--type", help="message type (default: the topic's type in the graph)")
     pub.add_argument("--rate", type=_at_least(float, 0.0, "a rate >= 0 Hz (0 = once)"),
