@@ -187,6 +187,12 @@ def test_argument_values_reach_parameters_whole_or_interpolated(tmp_path: Path) 
     assert all("'fast'" in m and "comes from $(arg rate)" in m for m in found.values())
 
 
+def test_command_line_values_in_a_list_are_read_as_yaml_scalars() -> None:
+    """`cambio launch demo side:=128`: the array shape is [128, 128, 3], not ['128', '128', 3]."""
+    camera = {n.full_name: n for n in load_launch("demo", {"side": "128"}).nodes}["camera"]
+    assert camera.parameters["shape"] == [128, 128, 3]
+
+
 def test_bad_substitutions(tmp_path: Path) -> None:
     path = write(tmp_path, "f.yaml", """\
         nodes:

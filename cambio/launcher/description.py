@@ -525,7 +525,7 @@ class _Substituter:
         if isinstance(value, dict):
             return {k: self.apply(v, f"{key}.{k}") for k, v in value.items()}
         if isinstance(value, list):
-            return [self.apply(v, f"{key}[{i}]") for i, v in enumerate(value)]
+            return [self.element(v, f"{key}[{i}]") for i, v in enumerate(value)]
         if not isinstance(value, str) or "$(" not in value:
             return value
         whole = SUBST_RE.fullmatch(value)
@@ -536,6 +536,12 @@ class _Substituter:
                                "expected $(arg NAME)")
             return value
         return SUBST_RE.sub(lambda m: _text(self.lookup(m.group(1), key, value)), value)
+
+    def element(self, value: Any, key: str) -> Any:
+        """A list element; one that is a whole ``$(arg NAME)`` is read as the YAML scalar it
+        spells, since no parameter declaration types a list's elements (``[$(arg side), 3]``)."""
+        out = self.apply(value, key)
+        return _scalar(out) if isinstance(value, str) and SUBST_RE.fullmatch(value) else out
 
     def lookup(self, body: str, key: str, value: str) -> Any:
         words = body.split()
