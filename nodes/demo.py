@@ -53,6 +53,9 @@ class ArrayTalker(Node):
 
 def demo_frame(shape: list[int], dtype: str) -> np.ndarray:
     """The array talker's frame: 0, 1, 2, ... in C order, cast to ``dtype`` (uint8 wraps)."""
+    if not shape or not all(isinstance(d, int) and not isinstance(d, bool) and d > 0
+                            for d in shape):
+        raise ValueError(f"shape must be a list of positive integers, got {shape}")
     n = int(np.prod(shape))
     return np.arange(n, dtype=np.uint32).astype(dtype).reshape([int(d) for d in shape])
 

@@ -200,6 +200,12 @@ def test_cambio_run_takes_the_node_type_as_its_first_argument(graph: HandGraph) 
     assert missing.returncode == 2 and "give the node type" in missing.stderr
 
 
+def test_a_bad_demo_array_shape_stops_its_node_with_one_line(graph: HandGraph) -> None:
+    proc = graph.run("demo_array", "camera", "shape:=[-3, 4, 3]")
+    assert proc.wait(15) == 2
+    assert "shape must be a list of positive integers, got [-3, 4, 3]" in proc.stdout.read()
+
+
 def test_bad_parameter_on_the_command_line_is_refused(graph: HandGraph) -> None:
     proc = graph.run("demo_counter", "counter", "rate_hz:=fast")
     assert proc.wait(15) == 2
