@@ -276,9 +276,20 @@ def _scalar(name: str, accept: tuple[type, ...], convert: Callable[[Any], Any]) 
     return check
 
 
+_INT_RANGE = (-(2**63), 2**64 - 1)  # what msgpack can carry
+
+
+def _check_int(v: Any, ctx: DecodeContext, path: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int | np.integer):
+        raise _wrong("an int", v, ctx.topic, path)
+    if not _INT_RANGE[0] <= v <= _INT_RANGE[1]:
+        raise FieldTypeError(f"integer {v} does not fit in 64 bits", topic=ctx.topic, field=path)
+    return int(v)
+
+
 _SCALARS: dict[Any, Checker] = {
     bool: _scalar("a bool", (bool, np.bool_), bool),
-    int: _scalar("an int", (int, np.integer), int),
+    int: _check_int,
     float: _scalar("a number", (float, int, np.integer, np.floating), float),
     str: _scalar("a string", (str,), str),
 }

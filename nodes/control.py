@@ -142,10 +142,7 @@ class ControlNode(Node):
             self.loop.controller.policy = make_policy(value)  # type: ignore[arg-type]
             self.log.info("%s policy from the next target on", value)
         elif name in {f.name for f in dataclasses.fields(TimingConfig)}:
-            try:
-                self.loop.controller.timing = self._timing()
-            except ValueError as exc:
-                self.log.error("%s", exc)
+            self.loop.controller.timing = self._timing()  # a ValueError refuses the value
         else:
             self.log.warning("parameter %s takes effect at the next start", name)
 

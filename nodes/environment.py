@@ -121,20 +121,19 @@ class EnvironmentNode(Node):
             try:
                 self._load()
             except SceneError as exc:
-                self.log.error("keeping the current scene: %s", exc)
-                return
+                raise ValueError(f"keeping the current scene: {exc}") from None
             self._subscribe_avatars()
             self.publish_scene()
         if name in ("near", "far"):
             try:
                 self._clip = _clip_planes(self.params)
             except ValueError as exc:
-                self.log.error("keeping near, far = %s: %s", self._clip, exc)
+                raise ValueError(f"keeping near, far = {self._clip}: {exc}") from None
         if name in SCENE_PARAMS or name.startswith("overview_"):
             try:
                 self._overview = self._overview_camera()
             except ValueError as exc:
-                self.log.error("keeping the current overview camera: %s", exc)
+                raise ValueError(f"keeping the current overview camera: {exc}") from None
         self._dirty = True
 
     def on_shutdown(self) -> None:

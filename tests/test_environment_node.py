@@ -113,10 +113,15 @@ def _check_scene_param(c: GraphClient, tmp_path: Path) -> None:
                                                   "position": [1, 0, 0]}]}))
     bad = tmp_path / "bad.yaml"
     bad.write_text("objects: [{name: cube, shape: box, size: [0.1, 0.1], position: [1, 0, 0]}]\n")
-    for path in (other, bad):
-        reply = c.node_request("environment", {"op": "set_param", "name": "scene",
-                                               "value": str(path)})
-        assert "error" not in reply, reply
+    reply = c.node_request("environment", {"op": "set_param", "name": "scene",
+                                           "value": str(other)})
+    assert reply == {"value": str(other)}
+    refused = c.node_request("environment", {"op": "set_param", "name": "scene",
+                                             "value": str(bad)})
+    assert "keeping the current scene" in refused["error"]
+    assert "field 'size'" in refused["error"]
+    assert c.node_request("environment", {"op": "get_param", "name": "scene"}) == {
+        "value": str(other)}
     c.spin_for(1.5)
     c.inbox[topics.SCENE].clear()
     scene = c.wait_for(topics.SCENE, timeout=5)

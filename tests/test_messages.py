@@ -165,3 +165,10 @@ def test_encode_refuses_a_bad_message_naming_the_field() -> None:
     with pytest.raises(m.FieldTypeError) as err:
         encode("/env/scene", nested)  # type: ignore[list-item]
     assert err.value.field == "objects[0].position[2]"
+
+
+def test_integers_beyond_64_bits_are_refused_by_name() -> None:
+    with pytest.raises(m.FieldTypeError, match="64 bits") as err:
+        encode("/demo/say", m.Count(value=10**23))
+    assert err.value.field == "value"
+    assert decode(wire(encode("/demo/say", m.Count(value=-(2**63)))))[1].value == -(2**63)

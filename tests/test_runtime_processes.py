@@ -239,3 +239,25 @@ def test_a_node_with_a_bad_configuration_stops_with_one_line(graph: HandGraph) -
     assert out.returncode == 2
     assert "cannot start: head.yaml: cannot read" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_a_node_can_refuse_a_live_parameter_change(graph: HandGraph) -> None:
+    env = dict(os.environ, CAMBIO_MASTER=graph.master,
+               PYTHONPATH=os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-m", "cambio", "run", "--type",
+                             "tests.support.nodes:Picky", "--name", "picky"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    graph.procs["picky"] = proc
+    with GraphClient(master=graph.master) as c:
+        deadline = time.monotonic() + 15
+        while "picky" not in c.graph_nodes():
+            assert time.monotonic() < deadline, "picky never registered"
+            time.sleep(0.05)
+        set_ok = c.node_request("picky", {"op": "set_param", "name": "level", "value": "7"})
+        assert set_ok == {"value": 7}
+        refused = c.node_request("picky", {"op": "set_param", "name": "level", "value": "11"})
+        assert refused == {"error": "level 11 is above 10"}
+        assert c.node_request("picky", {"op": "get_param", "name": "level"}) == {"value": 7}
+        bad_type = c.node_request("picky", {"op": "set_param", "name": "level", "value": "x"})
+        assert "expected an int" in bad_type["error"]
+        assert c.node_request("picky", {"op": "get_param", "name": "level"}) == {"value": 7}

@@ -124,7 +124,9 @@ class Node:
         """Called once on the way out (SIGINT, SIGTERM, request_shutdown, or an error)."""
 
     def on_param_changed(self, name: str, value: Any) -> None:
-        """Called after ``cambio param set`` changed a parameter."""
+        """Called after ``cambio param set`` changed a parameter (already in ``self.params``).
+        Raise ValueError to refuse the value: the old one is restored (and this hook called
+        again with it) and the error is the reply."""
 
     def topic(self, name: str) -> str:
         """The graph-wide name of ``name`` for this node (remap, then namespace)."""
@@ -380,6 +382,22 @@ class Node:
                 self.log.exception("callback %s raised", key)
                 self._callback_errors[key] = now
 
+    def _set_param(self, param: Param, value: Any) -> dict:
+        """Set a parameter live; a node refuses a value by raising ValueError in
+        ``on_param_changed``, and the old value stays."""
+        old = self.params[param.name]
+        try:
+            self.params[param.name] = param.coerce(value)
+            self.on_param_changed(param.name, self.params[param.name])
+        except Exception as exc:
+            self.params[param.name] = old
+            if not isinstance(exc, ValueError):
+                self.log.exception("on_param_changed(%r) raised", param.name)
+            if not isinstance(exc, ParamError):
+                self._call(self.on_param_changed, param.name, old)
+            return {"error": str(exc)}
+        return {"value": self.params[param.name]}
+
     def _handle_control(self, req: dict) -> dict:
         op = req.get("op")
         declared = {p.name: p for p in self.PARAMS}
@@ -392,11 +410,7 @@ class Node:
                 return {"error": f"node {self.name!r} has no parameter {name!r} "
                                  f"(known: {sorted(declared)})"}
             if op == "set_param":
-                try:
-                    self.params[name] = declared[name].coerce(req.get("value"))
-                except ParamError as exc:
-                    return {"error": str(exc)}
-                self._call(self.on_param_changed, name, self.params[name])
+                return self._set_param(declared[name], req.get("value"))
             return {"value": self.params[name]}
         if op == "info":
             return {"name": self.name, "type": self.node_type, "publishes": self._publishes,

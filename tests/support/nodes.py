@@ -38,3 +38,13 @@ class BadConfig(Node):
 
     def on_start(self) -> None:
         raise ValueError(f"{self.params['file']}: cannot read: No such file or directory")
+
+
+class Picky(Node):
+    """Refuses, in ``on_param_changed``, a ``level`` above ``max_level``."""
+
+    PARAMS = (Param("level", int, 1, "a level"), Param("max_level", int, 10, "the highest level"))
+
+    def on_param_changed(self, name: str, value: object) -> None:
+        if name == "level" and int(value) > self.params["max_level"]:  # type: ignore[call-overload]
+            raise ValueError(f"level {value} is above {self.params['max_level']}")
