@@ -71,7 +71,7 @@ def test_gaze_messages_publish_one_state_per_event() -> None:
     (["head:={tmp}/bad.yaml"], "baseline must be > 0 m, got -1.0"),
     (["backend:=dynamixel", "port:={tmp}/no-tty"], "cannot open Dynamixel port {tmp}/no-tty"),
     (["backend:=dynamixel", "dynamixel_config:={tmp}/missing.yaml"],
-     "cannot read Dynamixel config {tmp}/missing.yaml"),
+     "{tmp}/missing.yaml: cannot read the Dynamixel config"),
 ], ids=["missing-head", "bad-head", "missing-port", "missing-config"])
 def test_a_bad_head_or_backend_stops_the_node_with_one_clear_line(tmp_path, args, message):
     (tmp_path / "bad.yaml").write_text("baseline: -1\n")

@@ -61,7 +61,7 @@ def test_a_missing_joint_is_named():
 
 
 def test_unreadable_or_invalid_files_are_reported(tmp_path):
-    with pytest.raises(cfg.ConfigError, match="cannot read Dynamixel config"):
+    with pytest.raises(cfg.ConfigError, match="missing.yaml: cannot read the Dynamixel config"):
         cfg.load(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("joints: [unclosed")

@@ -20,7 +20,7 @@ import yaml
 from cambio.messages import Message, MessageError, message_type
 from cambio.runtime import GraphClient, Registry, master_endpoint
 from cambio.runtime.transport import RequestTimeout
-from cambio.yamlerror import yaml_error_line
+from cambio.yamlfile import yaml_error_line
 
 
 def _at_least(kind: type, low: float, what: str) -> Any:

@@ -53,7 +53,7 @@ from cambio.kinematics import JOINT_NAMES, HeadDescription, joint_vector
 from cambio.launcher.description import LaunchError, launch_arguments
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Latest
-from cambio.yamlerror import yaml_error_line
+from cambio.yamlfile import read_yaml
 
 from .gaze_request import (
     FINAL_PHASES,
@@ -120,12 +120,7 @@ def _positive(value: Any, where: str) -> float:
 def load_scenario(path: str | Path) -> Scenario:
     """Read and check a scenario file; raises :class:`ScenarioError`."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario: {exc.strerror}") from None
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: {yaml_error_line(exc)}") from None
+    data = read_yaml(path, ScenarioError, "the scenario")
     if not isinstance(data, dict):
         raise ScenarioError(f"{path}: a scenario is a mapping with a 'targets' list")
     unknown = sorted(set(data) - SCENARIO_KEYS)

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from cambio.yamlerror import yaml_error_line
+from cambio.yamlfile import read_yaml
 
 JOINT_NAMES = ("neck_pan", "neck_tilt", "eye_tilt", "left_eye_pan", "right_eye_pan")
 EYES = ("left", "right")
@@ -140,15 +140,7 @@ class HeadDescription:
     @classmethod
     def load(cls, path: str | Path) -> HeadDescription:
         """Read a head description file (YAML); ValueError naming the file on any problem."""
-        import yaml
-
-        try:
-            with open(path) as fh:
-                data = yaml.safe_load(fh)
-        except OSError as exc:
-            raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from None
-        except (yaml.YAMLError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{path}: {yaml_error_line(exc)}") from None
+        data = read_yaml(path)
         if data is not None and not isinstance(data, Mapping):
             raise ValueError(f"{path}: a head description is a mapping, got {data!r}")
         return cls.from_dict(data or {}, source=str(path))

@@ -46,7 +46,7 @@ import yaml
 
 from cambio.runtime.node import Node
 from cambio.runtime.params import ParamError, resolve_node_class, resolve_params
-from cambio.yamlerror import yaml_error_line
+from cambio.yamlfile import yaml_error_line
 
 PACKAGE = "cambio.launch"
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_]*")

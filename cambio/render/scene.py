@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from cambio.kinematics import JOINT_NAMES, HeadDescription, rot_x, rot_y, rot_z, tilt_pose
-from cambio.yamlerror import yaml_error_line
+from cambio.yamlfile import read_yaml
 
 SHAPES = ("sphere", "box", "cylinder", "plane")
 _SHAPE_FIELDS = {"sphere": ("radius",), "box": ("size",), "cylinder": ("radius", "height"),
@@ -156,15 +156,8 @@ def scene_path(scene: str | Path) -> Path:
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene file, or a packaged scene by name (see :func:`scene_path`);
     raises :class:`SceneError`."""
-    import yaml
-
     path = scene_path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise SceneError(f"{path}: cannot read scene file: {exc.strerror}") from exc
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise SceneError(f"{path}: {yaml_error_line(exc)}") from exc
+    data = read_yaml(path, SceneError, "the scene file")
     return parse_scene(data if data is not None else {}, source=str(path), base_dir=path.parent)
 
 

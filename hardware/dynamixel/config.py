@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from cambio.kinematics import JOINT_NAMES, HeadDescription
-from cambio.yamlerror import yaml_error_line
+from cambio.yamlfile import read_yaml
 
 from . import control_table as ct
 
@@ -143,15 +143,7 @@ def resolve(config: DynamixelConfig, head: HeadDescription) -> ServoLimits:
 
 
 def load(path: str | Path) -> DynamixelConfig:
-    import yaml
-
-    try:
-        with open(path) as fh:
-            data = yaml.safe_load(fh)
-    except OSError as exc:
-        raise ConfigError(f"cannot read Dynamixel config {path}: {exc.strerror}") from exc
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: {yaml_error_line(exc)}") from exc
+    data = read_yaml(path, ConfigError, "the Dynamixel config")
     return from_dict(data if data is not None else {}, source=str(path))
 
 
