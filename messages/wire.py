@@ -105,16 +105,19 @@ def _pack_default(value: Any) -> Any:
     raise TypeError(f"cannot send a {type(value).__name__} in a message field")
 
 
-def decode(frames: list[Any], expected: type[Message] | None = None) -> tuple[str, Message]:
+def decode(frames: list[Any], expected: type[Message] | None = None,
+           topic: str | None = None) -> tuple[str, Message]:
     """Topic and message from received frames (``bytes``, ``memoryview`` or ``zmq.Frame``).
 
     Arrays are read-only views on the received buffers (no copy). With ``expected``, a message
-    of another type is rejected.
+    of another type is rejected. ``topic``, when the caller already knows it from frame 0,
+    saves decoding that frame again.
     """
+    if topic is None:
+        topic = topic_of(_buf(frames[0])) if frames else ""
     if len(frames) < 2:
         raise TruncatedMessageError(f"expected at least 2 frames, got {len(frames)}",
-                                    topic=topic_of(_buf(frames[0])) if frames else "")
-    topic = topic_of(_buf(frames[0]))
+                                    topic=topic)
     try:
         body = msgpack.unpackb(_buf(frames[1]), raw=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several unrelated types for bad input

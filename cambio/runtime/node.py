@@ -22,7 +22,7 @@ from typing import Any
 import zmq
 
 from cambio.messages import Message, MessageError
-from cambio.messages.wire import decode, topic_of
+from cambio.messages.wire import decode, topic_frame
 
 from . import transport
 from .params import Param, ParamError, resolve_params
@@ -106,6 +106,7 @@ class Node:
         self.exit_code = 0
         self._ctx = zmq.Context()
         self._subs: dict[str, list[Subscription]] = {}
+        self._subs_by_frame: dict[bytes, list[Subscription]] = {}  # keyed by the topic frame
         self._publishes: dict[str, str] = {}
         self._seq: dict[str, int] = collections.defaultdict(int)
         self._timers: list[_Timer] = []
@@ -160,6 +161,7 @@ class Node:
         if full not in self._subs:
             self._subscriber.subscribe(full)
         self._subs.setdefault(full, []).append(sub)
+        self._subs_by_frame[topic_frame(full)] = self._subs[full]
         if self._started:
             self._register()
         return sub
@@ -327,7 +329,7 @@ class Node:
 
     def _queue_incoming(self) -> None:
         for frames in self._subscriber.drain():
-            subs = self._subs.get(topic_of(frames[0].bytes))
+            subs = self._subs_by_frame.get(frames[0].bytes)
             if not subs:
                 continue
             subs[0].stats.received += 1
@@ -343,7 +345,7 @@ class Node:
                 for _ in range(min(len(sub.pending), MAX_DISPATCH_PER_PASS)):
                     frames = sub.pending.popleft()
                     try:
-                        _, msg = decode(frames, sub.msg_type)
+                        _, msg = decode(frames, sub.msg_type, topic=sub.topic)
                     except MessageError as exc:
                         self._count_malformed(sub, exc)
                         continue

@@ -100,7 +100,10 @@ class Subscriber:
 
     def drain(self, limit: int = 10_000) -> list[list[zmq.Frame]]:
         """Every message waiting now (up to ``limit``), without blocking."""
-        out = []
+        try:  # called when a poll reported POLLIN, so this one is there
+            out = [self.socket.recv_multipart(zmq.NOBLOCK, copy=False)]
+        except zmq.Again:
+            return []
         # EVENTS is cheaper than letting recv raise zmq.Again at the end of the queue
         while len(out) < limit and self.socket.getsockopt(zmq.EVENTS) & zmq.POLLIN:
             out.append(self.socket.recv_multipart(copy=False))
