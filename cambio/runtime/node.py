@@ -69,6 +69,11 @@ class Subscription:
     policy: QueuePolicy
     pending: collections.deque
     stats: TopicStats
+    # The last delivered message's frames, released only when the next one is delivered. Freed
+    # at once, a large frame's buffer is returned to the OS and the next frame of that topic
+    # page-faults fresh memory (about 200 µs per stereo frame here); held, the allocator
+    # reuses it.
+    held: Any = None
 
 
 @dataclasses.dataclass
@@ -351,6 +356,7 @@ class Node:
                         continue
                     sub.stats.delivered += 1
                     self._call(sub.callback, msg)
+                    sub.held = frames
                 self._has_pending = self._has_pending or bool(sub.pending)
 
     def _count_malformed(self, sub: Subscription, exc: MessageError) -> None:
