@@ -243,6 +243,10 @@ def test_cambio_look_pixel_and_object_against_the_default_graph(tmp_path: Path, 
         assert unknown.returncode == 1 and "unknown object 'unicorn'" in unknown.stdout
         aside = look("--object", "aside", "--json", "--timeout", "20")  # out of every view
         assert aside.returncode == 0, aside.stdout + aside.stderr + graph.output()
-        fixation = np.array(json.loads(aside.stdout)["fixation"])
-        surface_error = abs(np.linalg.norm(fixation - ASIDE["position"]) - ASIDE["radius"])
+        state = json.loads(aside.stdout)
+        target, fixation = np.array(state["target"]), np.array(state["fixation"])
+        surface_error = abs(np.linalg.norm(target - ASIDE["position"]) - ASIDE["radius"])
         assert surface_error < (2e-3 if source == "zbuffer" else 0.03)
+        # "fixated" allows each eye 0.1° off the target: at about 1 m that is up to ~3 cm
+        # along the line of sight for the axes' crossing point, and millimetres across it
+        assert np.linalg.norm(fixation - target) < 0.03
