@@ -1,4 +1,5 @@
-"""Topic names of the graph contract (DESIGN §9). A change here is a versioned interface change."""
+"""Topic names of the graph contract (README, "The graph"). A change here is a versioned
+interface change."""
 
 CAMERAS = ("left", "right", "overview")
 

@@ -26,7 +26,7 @@ from cambio.runtime import GraphClient
 
 FINAL_PHASES = frozenset({"fixated", "unreachable", "no_surface", "invalid", "fault"})
 CAMERAS = ("left", "right", "overview")
-DEFAULT_EYE_CAMERA = {"width": 256, "height": 256, "fov_deg": 60.0}  # DESIGN §9
+DEFAULT_EYE_CAMERA = {"width": 256, "height": 256, "fov_deg": 60.0}  # the default eye cameras
 
 
 class TargetError(ValueError):

@@ -1,5 +1,5 @@
 """``cambio scenario FILE --json OUT``: launch a graph, send a scenario's targets one by one,
-write what happened to each (DESIGN §10).
+write what happened to each.
 
 A scenario file::
 

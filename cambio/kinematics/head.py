@@ -1,4 +1,4 @@
-"""The head description and its forward kinematics (DESIGN §9).
+"""The head description and its forward kinematics.
 
 World frame REP 103 (x forward, y left, z up), metres and radians. The chain, for eye ``i``::
 
