@@ -145,3 +145,9 @@ def test_verbs_without_a_graph_fail_clearly(tmp_path) -> None:
     out = subprocess.run([sys.executable, "-m", "cambio.cli.main", "node", "list"], env=env,
                          capture_output=True, text=True, timeout=30)
     assert out.returncode == 1 and "no graph registry answers" in out.stderr
+
+
+def test_topic_hz_says_when_nothing_new_arrives(demo: LaunchedGraph) -> None:
+    out = cambio(demo, "topic", "hz", "/demo/silence", "--duration", "1.6")
+    assert out.returncode == 1
+    assert "no new messages" in out.stdout and "fewer than 2 messages" in out.stderr

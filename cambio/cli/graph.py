@@ -210,6 +210,7 @@ def topic_hz(args: argparse.Namespace) -> int:
     stamps: list[float] = []
     start = time.monotonic()
     last_print = start
+    printed_up_to = 0.0  # the newest stamp already counted in a printed line
     with _client(args) as c:
         c.subscribe(args.topic, callback=lambda msg: stamps.append(msg.header.stamp))
         while not args.duration or time.monotonic() - start < args.duration:
@@ -217,7 +218,9 @@ def topic_hz(args: argparse.Namespace) -> int:
             del stamps[:-args.window - 1]
             if time.monotonic() - last_print >= 1.0:
                 last_print = time.monotonic()
-                print(_rate_line(stamps), flush=True)
+                fresh = bool(stamps) and stamps[-1] > printed_up_to
+                print(_rate_line(stamps) if fresh else "no new messages", flush=True)
+                printed_up_to = stamps[-1] if stamps else printed_up_to
     if len(stamps) < 2:
         return _fail(f"fewer than 2 messages on {args.topic}")
     return 0
