@@ -37,8 +37,10 @@ def test_the_graph_reaches_fixation_and_refuses_a_bad_target() -> None:
         client.publish(topics.GAZE_TARGET, m.GazeTarget(point=target, request_id=11))
         state = final_state(client, 11)
         assert state.phase == "fixated"
-        assert state.fixation == pytest.approx(target, abs=0.01)
         assert max(state.eye_error.values()) < math.radians(0.2)
+        # "fixated" allows each eye 0.1° of residual error (the motion-done threshold): at
+        # 1.2 m that moves the axes' crossing point by up to ~5 cm along the line of sight
+        assert state.fixation == pytest.approx(target, abs=0.05)
         client.spin_for(0.1)
         joints = client.inbox[topics.JOINT_STATES][-1]  # the newest
         assert joints.name == ["neck_pan", "neck_tilt", "eye_tilt", "left_eye_pan",
