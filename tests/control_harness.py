@@ -103,3 +103,18 @@ def onsets(ticks: list[Tick], start: np.ndarray, eps: float = 1e-6) -> dict[int,
         for j in np.flatnonzero(np.abs(tick.position - start) > eps):
             out.setdefault(int(j), tick.t)
     return out
+
+
+def fixation_direction_error_deg(head: HeadDescription, joints: Sequence[float],
+                                 fixation: Sequence[float], target: Sequence[float]) -> float:
+    """Angle (deg) between the directions from between the eyes to the fixation point and to
+    the target. "fixated" allows each eye 0.1° of residual error, which moves the axes'
+    crossing point by centimetres along the line of sight at a metre but hardly across it, so
+    this, not the distance between the points, is the precise check of a fixation point."""
+    from cambio.kinematics import eye_poses
+
+    eyes = eye_poses(head, np.asarray(joints, dtype=float))
+    middle = (eyes["left"][:3, 3] + eyes["right"][:3, 3]) / 2
+    a, b = np.asarray(fixation) - middle, np.asarray(target) - middle
+    cos = float(a @ b / np.linalg.norm(a) / np.linalg.norm(b))
+    return float(np.degrees(np.arccos(min(1.0, cos))))

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from cambio import messages as m
-from cambio.kinematics import HeadDescription, eye_errors, eye_poses
+from cambio.kinematics import HeadDescription, eye_errors
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Registry
 from nodes.control import gaze_messages
+from tests.control_harness import fixation_direction_error_deg
 from tests.support.graph import free_tcp_endpoint, graph_env, launched
 
 HEAD = HeadDescription()
@@ -38,15 +39,8 @@ def test_the_graph_reaches_fixation_and_refuses_a_bad_target() -> None:
         state = final_state(client, 11)
         assert state.phase == "fixated"
         assert max(state.eye_error.values()) < math.radians(0.2)
-        # "fixated" allows each eye 0.1° of residual error (the motion-done threshold), which
-        # at 1.2 m moves the axes' crossing point by centimetres along the line of sight but
-        # hardly at all across it: check its direction from between the eyes
-        eyes = eye_poses(HEAD, np.array(client.inbox[topics.JOINT_STATES][-1].position))
-        middle = (eyes["left"][:3, 3] + eyes["right"][:3, 3]) / 2
-        to_fixation = np.array(state.fixation) - middle
-        to_target = np.array(target) - middle
-        cos = to_fixation @ to_target / np.linalg.norm(to_fixation) / np.linalg.norm(to_target)
-        assert math.degrees(math.acos(min(1.0, cos))) < 0.3
+        now = client.inbox[topics.JOINT_STATES][-1].position
+        assert fixation_direction_error_deg(HEAD, now, state.fixation, target) < 0.3
         client.spin_for(0.1)
         joints = client.inbox[topics.JOINT_STATES][-1]  # the newest
         assert joints.name == ["neck_pan", "neck_tilt", "eye_tilt", "left_eye_pan",

@@ -15,6 +15,7 @@ from cambio.hardware.dynamixel.emulator import EmulatorProcess
 from cambio.kinematics import HeadDescription, eye_errors
 from cambio.messages import topics
 from cambio.runtime import GraphClient
+from tests.control_harness import fixation_direction_error_deg
 from tests.support.graph import launched
 
 HEAD = HeadDescription()
@@ -61,7 +62,7 @@ def test_swapping_sim_for_dynamixel_is_one_argument_and_fixates_the_same():
             assert snap["min_position_limit"] <= info["goal_min"] <= info["goal_max"] \
                 <= snap["max_position_limit"]
     assert sim_state.phase == state.phase == "fixated"
-    assert state.fixation == pytest.approx(TARGET, abs=0.01)
+    assert fixation_direction_error_deg(HEAD, joints, state.fixation, TARGET) < 0.3
     assert max(eye_errors(HEAD, joints, np.array(TARGET)).values()) < math.radians(0.2)
     np.testing.assert_allclose(joints, sim_joints, atol=math.radians(0.5))
     assert joints[0] > math.radians(20)  # the neck turned
