@@ -15,7 +15,6 @@ Field checks are done once, in :func:`from_fields`, which names the offending fi
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 import types
 import typing
@@ -316,10 +315,3 @@ def _array_checker(spec: ArraySpec | None) -> Checker:
 
 def _wrong(expected: str, value: Any, topic: str, path: str) -> FieldTypeError:
     return FieldTypeError(f"expected {expected}, got {type(value).__name__}", topic=topic, field=path)
-
-
-def finite(values: Any) -> bool:
-    """True when every number in ``values`` (scalar or sequence) is finite."""
-    if isinstance(values, int | float):
-        return math.isfinite(values)
-    return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
