@@ -43,6 +43,15 @@ from .graph import (
     SceneObject,
     point_problem,
 )
+from .navigation import (
+    FINAL_NAVIGATION_PHASES,
+    MAX_BODY_SPEED_M_S,
+    BodyOdometry,
+    GoalKind,
+    NavigationGoal,
+    NavigationPhase,
+    NavigationState,
+)
 from .wire import decode, encode
 
 __all__ = [
@@ -54,4 +63,6 @@ __all__ = [
     "JointState", "Log", "MAX_LOG_TEXT", "Message", "MessageError", "Recognition", "Scene", "SceneObject",
     "SchemaVersionError", "Struct", "TruncatedMessageError", "array_field", "decode", "encode",
     "message_type", "message_types", "point_problem", "register", "topics",
+    "BodyOdometry", "FINAL_NAVIGATION_PHASES", "GoalKind", "MAX_BODY_SPEED_M_S", "NavigationGoal",
+    "NavigationPhase", "NavigationState",
 ]

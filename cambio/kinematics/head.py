@@ -211,6 +211,12 @@ def joint_vector(joints: Mapping[str, float] | np.ndarray) -> np.ndarray:
     return q
 
 
+def body_pose(x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:
+    """world_T_base for a body at (x, y) m, turned ``yaw`` rad about +z: the head
+    description's base frame (the neck pivot sits at the body's origin, at z = 0)."""
+    return trans(x, y, 0.0) @ rot_z(yaw)
+
+
 def neck_pose(head: HeadDescription, joints: Mapping[str, float] | np.ndarray,
               base: np.ndarray | None = None) -> np.ndarray:
     """world_T_neck: the frame after neck pan and tilt (the head shell moves with it)."""

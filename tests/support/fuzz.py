@@ -49,6 +49,10 @@ def sample(cls: type[m.Message]) -> m.Message:
         "cambio/Scene": lambda: m.Scene(objects=[m.SceneObject(name="b", shape="sphere",
                                                                position=[1, 0, 0], size=[0.1])]),
         "cambio/Count": lambda: m.Count(value=1, text="x"),
+        "cambio/BodyOdometry": lambda: m.BodyOdometry(x=1.0, y=-0.5, yaw=0.3, vx=0.2),
+        "cambio/NavigationGoal": lambda: m.NavigationGoal(kind="point", point=[1.0, 2.0]),
+        "cambio/NavigationState": lambda: m.NavigationState(phase="moving", goal=[1.0, 2.0],
+                                                            path=[[0.0, 0.0], [1.0, 2.0]]),
     }
     msg = samples[cls.SCHEMA]()
     msg.stamped(1)
