@@ -46,7 +46,8 @@ class SimBackend(Backend):
         self._vmax = np.array([head.limits[j].max_velocity for j in JOINT_NAMES])
         self._amax = np.array([head.limits[j].max_acceleration for j in JOINT_NAMES])
         self._queue: collections.deque[tuple[float, np.ndarray]] = collections.deque()
-        self._t: float | None = None
+        self._t = 0.0  # the simulation clock (s); runs from the first open
+        self._started = False
         self._torque = False
         self._open_flag = False
         self._health = BackendHealth()
@@ -54,6 +55,7 @@ class SimBackend(Backend):
     # ---- Backend interface ----
     def _open(self) -> None:
         self._t = self._clock()
+        self._started = True
         self._open_flag = True
         self._torque = True
 
@@ -95,7 +97,7 @@ class SimBackend(Backend):
             raise HardwareError("sim backend is not open")
 
     def _advance(self) -> None:
-        if self._t is None:
+        if not self._started:
             return
         now = self._clock()
         while self._t < now:

@@ -68,12 +68,15 @@ def array_field(dtype: str | None, ndim: int | None = None, shape: str = "", **k
     return dataclasses.field(metadata={"array": ArraySpec(dtype, ndim, shape)}, **kw)
 
 
+S = TypeVar("S", bound="Struct")
+
+
 class Struct:
     """A dataclass nested inside a message (no header of its own)."""
 
     @classmethod
-    def from_fields(cls, data: Any, *, topic: str = "", path: str = "",
-                    ctx: DecodeContext | None = None) -> Struct:
+    def from_fields(cls: type[S], data: Any, *, topic: str = "", path: str = "",
+                    ctx: DecodeContext | None = None) -> S:
         """Build from plain data, checking every field (raises :class:`FieldTypeError`)."""
         return _build(cls, data, ctx or DecodeContext(topic), path)
 
@@ -302,6 +305,7 @@ _SCALARS: dict[Any, Checker] = {
 def _array_checker(spec: ArraySpec | None) -> Checker:
     dtype = np.dtype(spec.dtype) if spec is not None and spec.dtype is not None else None
     ndim = spec.ndim if spec is not None else None
+    hint = spec.shape_hint if spec is not None else ""
 
     def check_array(v: Any, ctx: DecodeContext, path: str) -> np.ndarray:
         if isinstance(v, dict) and ctx.resolve_array is not None:
@@ -312,7 +316,7 @@ def _array_checker(spec: ArraySpec | None) -> Checker:
             raise FieldTypeError(f"expected dtype {dtype}, got {v.dtype}", topic=ctx.topic,
                                  field=path)
         if ndim is not None and v.ndim != ndim:
-            raise FieldTypeError(f"expected {ndim} dimensions ({spec.shape_hint}), got shape "
+            raise FieldTypeError(f"expected {ndim} dimensions ({hint}), got shape "
                                  f"{v.shape}", topic=ctx.topic, field=path)
         return v
     return check_array

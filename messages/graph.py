@@ -9,6 +9,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -56,11 +57,11 @@ than this is refused as ``invalid`` where it enters (perception, ``cambio look``
 files), so no huge finite number reaches the geometry."""
 
 
-def point_problem(point: object, what: str = "point") -> str | None:
-    """Why ``point`` is not three finite world coordinates within :data:`MAX_COORDINATE_M`;
-    None when it is."""
+def point_problem(point: Any, what: str = "point") -> str | None:
+    """Why ``point`` (anything: it comes from outside) is not three finite world coordinates
+    within :data:`MAX_COORDINATE_M`; None when it is."""
     try:
-        values = [float(v) for v in point]  # type: ignore[union-attr]
+        values = [float(v) for v in point]
     except (TypeError, ValueError, OverflowError):
         return f"{what} must be three numbers [x, y, z] (m), got {point!r}"
     if len(values) != 3 or not all(math.isfinite(v) for v in values):

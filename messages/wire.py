@@ -173,7 +173,7 @@ def _decode(frames: list[Any], expected: type[Message] | None,
     problem = msg.content_error()
     if problem:
         raise FieldTypeError(problem, topic=topic)
-    return topic, msg  # type: ignore[return-value]
+    return topic, msg
 
 
 def _buf(frame: Any) -> memoryview:

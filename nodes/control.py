@@ -194,7 +194,8 @@ class ControlNode(Node):
         """Seconds every node publishing the current target's topic has been silent (0 when
         one of them is alive, or none is left in the graph: a crashed source's target stands)."""
         ages = [self.heartbeat_age(n) for n in self._sources if n in self.graph]
-        return min(ages) if ages and None not in ages else 0.0
+        known = [a for a in ages if a is not None]
+        return min(known) if known and len(known) == len(ages) else 0.0
 
     def _watch_source(self) -> None:
         timeout = self.params["source_timeout_s"]
@@ -247,7 +248,7 @@ class ControlNode(Node):
 
     def on_param_changed(self, name: str, value: object) -> None:
         if name == "policy":
-            self.loop.controller.policy = make_policy(value)  # type: ignore[arg-type]
+            self.loop.controller.policy = make_policy(str(value))
             self.log.info("%s policy from the next target on", value)
         elif name in {f.name for f in dataclasses.fields(TimingConfig)}:
             self.loop.controller.timing = self._timing()  # a ValueError refuses the value

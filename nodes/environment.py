@@ -94,8 +94,15 @@ class EnvironmentNode(Node):
         Param("scene_rate_hz", float, 1.0, "rate of /env/scene (Hz)", min=0.01, live=False),
     )
 
+    @property
+    def renderer(self) -> Renderer:
+        """The loaded scene's renderer (on_start loads one before any callback can run)."""
+        if self._renderer is None:
+            raise RuntimeError("environment: no scene is loaded")
+        return self._renderer
+
     def on_start(self) -> None:
-        self.renderer: Renderer | None = None
+        self._renderer: Renderer | None = None
         self.revision = 0
         self.scene_revision = 0
         self._announce = False  # scene changes are published once /env/scene is advertised
@@ -146,8 +153,8 @@ class EnvironmentNode(Node):
         self._dirty = True
 
     def on_shutdown(self) -> None:
-        if self.renderer is not None:
-            self.renderer.release()
+        if self._renderer is not None:
+            self._renderer.release()
 
     # --- inputs ----------------------------------------------------------------------------
 
@@ -207,8 +214,8 @@ class EnvironmentNode(Node):
 
     def _load(self) -> None:
         scene, head = load_setup(self.params["scene"], self.params["head"])
-        old = self.renderer
-        self.renderer = Renderer(scene, head)
+        old = self._renderer
+        self._renderer = Renderer(scene, head)
         if old is not None:
             self.renderer.joints.update(old.joints)
             old.release()

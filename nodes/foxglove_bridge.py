@@ -17,7 +17,7 @@ import queue
 import random
 
 import foxglove
-from foxglove.websocket import Capability, ChannelView, Client, ClientChannel
+from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, ServerListener
 
 from cambio import messages as m
 from cambio.bag.select import TopicSelection
@@ -60,7 +60,7 @@ def parse_point(data: bytes) -> list[float]:
     return [float(v) for v in xyz]
 
 
-class _Listener:
+class _Listener(ServerListener):
     """foxglove-sdk's server callbacks (its own threads): client points into a queue."""
 
     def __init__(self) -> None:
@@ -70,9 +70,6 @@ class _Listener:
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         self.subscribed.add(channel.topic)
-
-    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
-        pass
 
     def on_client_advertise(self, client: Client, channel: ClientChannel) -> None:
         self.channels[(client.id, channel.id)] = channel

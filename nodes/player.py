@@ -46,9 +46,10 @@ class PlayerNode(Node):
             raise ValueError("parameter 'file': give the recording to play")
         info = read_info(path)
         self.selection = TopicSelection(self.params["topics"])
-        self.types = {source_topic(c.topic): c.schema for c in info.channels
-                      if c.message_encoding == MESSAGE_ENCODING and source_topic(c.topic)
-                      and self.selection.matches(source_topic(c.topic))}  # type: ignore[arg-type]
+        recorded = ((source_topic(c.topic), c.schema) for c in info.channels
+                    if c.message_encoding == MESSAGE_ENCODING)
+        self.types = {topic: schema for topic, schema in recorded
+                      if topic is not None and self.selection.matches(topic)}
         if not self.types:
             raise BagError(f"{path}: no recorded topic matches {self.params['topics'] or 'any'}")
         for topic, schema in self.types.items():
@@ -77,11 +78,13 @@ class PlayerNode(Node):
             if not self._subscribers_ready():
                 return
             self._begin()
-        while self.next is not None and (due := self._due(self.next)) <= time.monotonic():
+        messages = self.messages
+        while (messages is not None and self.next is not None
+               and (due := self._due(self.next)) <= time.monotonic()):
             self.publish_raw(self.next.topic, self.next.schema, self.next.frames)
             self.lateness.append(time.monotonic() - due)
             self.sent += 1
-            self.next = next(self.messages, None)  # type: ignore[arg-type]
+            self.next = next(messages, None)
         if self.next is None:
             if self.params["loop"]:
                 self.loops += 1

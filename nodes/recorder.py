@@ -120,17 +120,19 @@ class RecorderNode(Node):
 
     def _write_loop(self) -> None:
         writer = self.writer
+        if writer is None:
+            return
         while (item := self.queue.get()) is not None:
             topic, frames, received, size = item
             try:
-                self._count_gap(topic, writer.write(topic, frames[1:], received))  # type: ignore[union-attr]
+                self._count_gap(topic, writer.write(topic, frames[1:], received))
             except MessageError as exc:
                 self.malformed += 1
                 if self.malformed == 1:
                     self.log.warning("not recording a malformed message on %s: %s", topic, exc)
             except OSError as exc:  # a full disk: the node reports it and stops
                 self.failure = exc
-                writer.abandon()  # type: ignore[union-attr]
+                writer.abandon()
                 return
             finally:
                 self.written_bytes += size
@@ -183,11 +185,12 @@ class RecorderNode(Node):
                       f" ({self.gaps})" if lost else "", self.peak_backlog / 1e6)
 
     def _report_failure(self) -> None:
-        if not self.failure_reported:
+        failure = self.failure
+        if failure is not None and not self.failure_reported:
             self.failure_reported = True
             self.log.error("cannot write %s (%s): recording stopped; the file is readable up "
                            "to its last complete chunk", self.params["output"],
-                           self.failure.strerror or self.failure)  # type: ignore[union-attr]
+                           failure.strerror or failure)
 
     def _drain_socket(self) -> None:
         """Take what had arrived when shutdown was asked for: the messages queued in the node

@@ -209,10 +209,9 @@ class ViewerNode(Node):
                     and pending.sent_at < self._first_seen[rid]):
                 # still followed: the request's own states, should any come, say more
                 self._outcome(pending, m.Phase.PREEMPTED, f"superseded by request {rid}", keep=True)
-        pending = self._pending.get(rid)
-        if pending is not None and (msg.phase != pending.phase or msg.phase not in
-                                    TRANSIENT_PHASES):
-            self._outcome(pending, msg.phase, msg.reason, msg.object, _finite(msg.fixation))
+        own = self._pending.get(rid)
+        if own is not None and (msg.phase != own.phase or msg.phase not in TRANSIENT_PHASES):
+            self._outcome(own, msg.phase, msg.reason, msg.object, _finite(msg.fixation))
 
     def _outcome(self, pending: _Pending, phase: str, reason: str = "", obj: str = "",
                  fixation: list[float] | None = None, keep: bool = False) -> None:

@@ -94,6 +94,7 @@ class BagWriter:
         except OSError as exc:
             raise BagError(f"cannot write {path}: {exc.strerror}") from None
         self.path = path
+        # _WriteThrough has the file methods mcap's writer uses (write, tell, flush)
         self._mcap = Writer(self._file, chunk_size=chunk_size,  # type: ignore[arg-type]
                             compression=COMPRESSIONS[compression])
         self._mcap.start(profile=PROFILE, library="cambio")
@@ -119,17 +120,17 @@ class BagWriter:
         self.stats.messages += 1
         self.stats.bytes_in += len(data)
         if self.view is not None:
-            self._write_view(topic, frames, log_time_ns, publish_ns, seq)
+            self._write_view(self.view, topic, frames, log_time_ns, publish_ns, seq)
         return seq
 
-    def _write_view(self, topic: str, frames: list[Any], log_ns: int, publish_ns: int,
-                    seq: int) -> None:
+    def _write_view(self, view: ViewConverter, topic: str, frames: list[Any], log_ns: int,
+                    publish_ns: int, seq: int) -> None:
         try:
             _, msg = decode([topic_frame(topic), *frames], topic=topic)
         except MessageError:  # a type this version does not know: kept losslessly only
             self.stats.undecodable += 1
             return
-        for v in self.view.convert(topic, msg):  # type: ignore[union-attr]
+        for v in view.convert(topic, msg):
             channel = self._channel(v.topic, v.schema_name, v.schema_encoding,
                                     lambda v=v: v.schema_data, v.message_encoding,
                                     {"source": topic}, key=v.schema_name)
@@ -320,12 +321,13 @@ def iter_recorded(path: str, topics: Iterable[str] = (), start_ns: int | None = 
         with contextlib.suppress(McapError, EOFError):
             for schema, ch, msg in _guarded(items):
                 topic = source_topic(ch.topic)
-                if ch.message_encoding != MESSAGE_ENCODING or not _matches(topic, patterns):
+                if (topic is None or ch.message_encoding != MESSAGE_ENCODING
+                        or not _matches(topic, patterns)):
                     continue
                 if (start_ns is not None and msg.log_time < start_ns) or (
                         end_ns is not None and msg.log_time >= end_ns):
                     continue
-                yield Recorded(topic, schema.name if schema else "",  # type: ignore[arg-type]
+                yield Recorded(topic, schema.name if schema else "",
                                msg.log_time, msg.publish_time, unpack_frames(msg.data))
 
 
@@ -344,6 +346,7 @@ def _guarded(items: Iterator[Any]) -> Iterator[Any]:
 
 
 def _matches(topic: str | None, patterns: list[str]) -> bool:
+    """Whether the cambio ``topic`` (None: a channel that stores none) is selected."""
     if topic is None:
         return False
     return not patterns or any(fnmatch.fnmatchcase(topic, p) for p in patterns)

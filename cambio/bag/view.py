@@ -289,7 +289,7 @@ def _schema_of(hint: Any) -> dict[str, Any]:
         return {"type": "array", "items": _schema_of(args[0]) if args else {}}
     if origin is dict or hint is dict:
         return {"type": "object", "additionalProperties": _schema_of(args[1]) if args else {}}
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return json_schema(hint)
     return {}
 

@@ -44,15 +44,15 @@ class TargetSpec:
     [u, v] of ``camera``) or ``object`` (a scene object's name)."""
 
     kind: str
-    world: tuple[float, float, float] | None = None
-    pixel: tuple[float, float] | None = None
+    world: tuple[float, ...] | None = None
+    pixel: tuple[float, ...] | None = None
     camera: str = ""
     object: str = ""
 
     def describe(self) -> str:
-        if self.kind == "world":
+        if self.world is not None:
             return "world [" + ", ".join(f"{v:g}" for v in self.world) + "]"
-        if self.kind == "pixel":
+        if self.pixel is not None:
             return f"pixel ({self.pixel[0]:g}, {self.pixel[1]:g}) of {self.camera}"
         return f"object {self.object!r}"
 
@@ -121,7 +121,7 @@ def request_message(spec: TargetSpec, request_id: int, direct: bool
                     ) -> tuple[str, m.Message]:
     """(topic, message) that asks for ``spec``. ``direct`` sends a world point to control."""
     if direct:
-        if spec.kind != "world":
+        if spec.world is None:
             raise RequestArgumentError(f"{spec.describe()} needs perception to resolve it; "
                                        "only world targets go straight to control")
         return topics.GAZE_TARGET, m.GazeTarget(point=list(spec.world), request_id=request_id,

@@ -9,7 +9,7 @@ import sys
 import yaml
 
 from cambio.launcher.description import LaunchError, launch_arguments, load_launch, select_nodes
-from cambio.launcher.executor import DEFAULT_KILL_TIMEOUT_S, Executor
+from cambio.launcher.executor import DEFAULT_KILL_TIMEOUT_S, Executor, start_registry
 from cambio.runtime.node import master_endpoint
 from cambio.runtime.run import parse_assignments
 
@@ -90,9 +90,9 @@ def run(args: argparse.Namespace) -> int:
     if args.show:
         print(yaml.safe_dump(description.to_dict(), sort_keys=False), end="")
         return 0
-    extra = {"registry": None} if args.join else {}
     executor = Executor(description, master_endpoint(args.master),
-                        kill_timeout_s=args.kill_timeout, **extra)
+                        kill_timeout_s=args.kill_timeout,
+                        registry=None if args.join else start_registry)
     try:
         return executor.run()
     except LaunchError as exc:

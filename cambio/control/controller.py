@@ -77,11 +77,11 @@ class _Motion:
     tries: int = 1
     stage: int = 0
     stage_t0: float = 0.0
-    stage_start: np.ndarray | None = None
+    stage_start: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(5))
     vergence_floor: float | None = None
     started: set = dataclasses.field(default_factory=set)
     finished: set = dataclasses.field(default_factory=set)
-    plan_end: float | None = None
+    plan_end: float = 0.0  # when the last stage ended (s; set then)
     waiting: bool = False  # set between ticks: its clock starts at the tick that takes it
 
 
@@ -242,7 +242,7 @@ class Controller:
         neck = q[[NECK_PAN, NECK_TILT]] + v[[NECK_PAN, NECK_TILT]] * self.timing.lookahead_s
         lower, upper = self.head.joint_bounds()
         neck = np.clip(neck, lower[:2], upper[:2])
-        sol = try_solve(self.head, self._aim, neck[0], neck[1], self.base)
+        sol = try_solve(self.head, self._aimed(), neck[0], neck[1], self.base)
         if sol is None:
             return self.command.copy()
         return clamp_eyes(self.head, sol).joints(neck[0], neck[1])
@@ -312,7 +312,7 @@ class Controller:
             # the eyes counter-rotate to the measured neck; the neck holds its planned goal
             goals[list(EYE_JOINTS)] = self._vor(q, v)[list(EYE_JOINTS)]
         self._guard_vergence(motion, goals, q, v)
-        errors = eye_errors(self.head, q, self._aim, self.base)
+        errors = eye_errors(self.head, q, self._aimed(), self.base)
         tolerance = math.radians(self.timing.eye_done_deg)
         if self._within(q, goals, range(5)) and max(errors.values()) <= tolerance:
             self._motion = None
@@ -340,7 +340,7 @@ class Controller:
 
     def _retry(self, motion: _Motion, q: np.ndarray, errors: dict[str, float]) -> np.ndarray:
         """The thesis' loop: plan again from where the head is, a bounded number of times."""
-        worst = max(errors, key=errors.get)
+        worst = max(errors, key=lambda eye: errors[eye])
         if motion.tries >= self.timing.max_tries:
             off = [f"{JOINT_NAMES[j]} {math.degrees(q[j] - motion.plan.goal[j]):+.2f}°"
                    for j in range(5) if abs(q[j] - motion.plan.goal[j]) > self._done[j]]
@@ -348,14 +348,22 @@ class Controller:
                                      f"off by {math.degrees(errors[worst]):.2f}°"
                       + (f"; joints off goal: {', '.join(off)}" if off else ""))
             return self.command
-        plan = self.policy.plan(self.head, self._aim, q.copy(), self.timing, self.base)
+        plan = self.policy.plan(self.head, self._aimed(), q.copy(), self.timing, self.base)
         if isinstance(plan, Rejection):
             self.stop(plan.phase, plan.reason)
             return self.command
         self.command = q.copy()
         self.plans += 1
-        self._start(_Motion(plan, tries=motion.tries + 1))
-        return self._advance(self._motion, q, np.zeros(5))
+        again = _Motion(plan, tries=motion.tries + 1)
+        self._start(again)
+        return self._advance(again, q, np.zeros(5))
+
+    def _aimed(self) -> np.ndarray:
+        """The point the movement is planned for (m, world): set while one is under way or
+        held."""
+        if self._aim is None:
+            raise RuntimeError("controller: no target is being pursued")
+        return self._aim
 
     # ---- state -----------------------------------------------------------------------------
 

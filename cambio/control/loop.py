@@ -65,7 +65,7 @@ class ControlLoop:
         else:
             self.log.info("request %d: moving %s toward %s", request_id,
                           ", ".join(self.controller.moved) or "nothing",
-                          format_point(self.controller.target))
+                          format_point(np.asarray(point, dtype=float)))
         return rejected
 
     def step(self) -> StepOutput:

@@ -279,8 +279,9 @@ class HumanPolicy(Policy):
             def pose(f: float, margin: float = margin) -> np.ndarray | None:
                 neck = start[:2] + f * (full - start[:2])
                 sol = try_solve(head, point, neck[0], neck[1], base)
-                ok = sol is not None and _comfortable(head, sol, margin)
-                return sol.joints(*neck) if ok else None
+                if sol is None or not _comfortable(head, sol, margin):
+                    return None
+                return sol.joints(*neck)
 
             found = pose(fraction)
             if found is None:

@@ -146,7 +146,7 @@ def unreachable_reason(head: HeadDescription, point: np.ndarray, local: np.ndarr
                 f"{nearest_convergence_distance(head):.3f} m from the eyes)")
     over = {name: max(head.limits[name].lower - angle, angle - head.limits[name].upper)
             for name, angle in zip(EYE_ANGLE_NAMES, angles, strict=True)}
-    worst_name = max(over, key=over.get)
+    worst_name = max(over, key=lambda name: over[name])
     beyond = [f"{name} {_deg(angle)}, {_deg(over[name])} beyond its limits "
               f"{_deg(head.limits[name].lower)}..{_deg(head.limits[name].upper)}"
               for name, angle in zip(EYE_ANGLE_NAMES, angles, strict=True)

@@ -81,7 +81,9 @@ class TimingConfig:
         for key in values:
             if key not in known:
                 raise ValueError(f"timing: unknown setting {key!r} (expected one of {sorted(known)})")
-        return cls(**{k: (int(v) if k == "max_tries" else float(v)) for k, v in values.items()})
+        settings: dict[str, Any] = {k: (int(v) if k == "max_tries" else float(v))
+                                    for k, v in values.items()}
+        return cls(**settings)
 
     def done_rad(self) -> np.ndarray:
         """Motion-done thresholds (rad) per joint, in ``JOINT_NAMES`` order (neck, then eyes)."""

@@ -255,7 +255,8 @@ class AssociativeMemory:
         return memory
 
 
-def _patterns(data: object, layout: tuple[str, ...], where: str) -> list[tuple[str, list]]:
+def _patterns(data: object, layout: tuple[str, ...], where: str
+              ) -> list[tuple[str, np.ndarray]]:
     """The (label, vector) pairs of a loaded memory file, checked."""
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise MemoryFileError(f"{where}: not a cambio associative memory (expected a mapping "
@@ -281,7 +282,7 @@ def _patterns(data: object, layout: tuple[str, ...], where: str) -> list[tuple[s
                            and math.isfinite(x) for x in vector)):
             raise MemoryFileError(f"{where}: pattern {i} ({label!r}): 'vector' must be "
                                   f"{len(layout)} finite numbers")
-        out.append((label, vector))
+        out.append((label, np.asarray(vector, dtype=float)))
     return out
 
 

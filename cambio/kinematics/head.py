@@ -156,7 +156,7 @@ class HeadDescription:
             if name not in JOINT_NAMES:
                 raise ValueError(f"{source}: unknown joint {name!r} (expected one of {JOINT_NAMES})")
             limits[name] = _limits_from_dict(name, limits[name], spec, f"{source}: joints.{name}")
-        return cls(tilt_axis_offset=offset, eye_y=eye_y, limits=limits)  # type: ignore[arg-type]
+        return cls(tilt_axis_offset=offset, eye_y=eye_y, limits=limits)
 
     @classmethod
     def load(cls, path: str | Path) -> HeadDescription:

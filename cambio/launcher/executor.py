@@ -40,7 +40,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
-from typing import Any, TextIO
+from typing import IO, Any, TextIO
 
 import zmq
 
@@ -197,7 +197,7 @@ class Executor:
             return
         child.popen, child.last_error, child.error_logged = popen, "", False
         child.started_at = time.monotonic()
-        for stream, pipe in (("out", popen.stdout), ("err", popen.stderr)):
+        for stream, pipe in _pipes(popen).items():
             os.set_blocking(pipe.fileno(), False)
             self._selector.register(pipe, selectors.EVENT_READ, (child, stream))
         self._say(f"started {node.full_name} (pid {popen.pid})")
@@ -210,7 +210,7 @@ class Executor:
     def _exited(self, child: _Child) -> None:
         popen = child.popen
         assert popen is not None
-        for stream, pipe in (("out", popen.stdout), ("err", popen.stderr)):
+        for stream, pipe in _pipes(popen).items():
             self._read(child, stream)
             self._flush_partial(child, stream)
             self._selector.unregister(pipe)
@@ -255,7 +255,7 @@ class Executor:
         sockets: nodes skip it, ``cambio node list`` shows it)."""
         if self._registry is None:
             return
-        entry = {"name": child.node.full_name, "type": child.node.type, "pid": None,
+        entry: dict[str, Any] = {"name": child.node.full_name, "type": child.node.type, "pid": None,
                  "state": state, "publishes": {}, "subscribes": {}}
         ctx = zmq.Context()
         try:
@@ -300,8 +300,9 @@ class Executor:
 
     # ------------------------------------------------------------------ output
     def _read(self, child: _Child, stream: str) -> None:
-        popen = child.popen
-        pipe = popen.stdout if stream == "out" else popen.stderr
+        if child.popen is None:
+            return
+        pipe = _pipes(child.popen)[stream]
         buf = child.partial[stream]
         while True:
             try:
@@ -411,3 +412,9 @@ def _describe_exit(code: int) -> str:
         except ValueError:
             return f"was killed by signal {-code}"
     return f"exited with status {code}"
+
+
+def _pipes(popen: subprocess.Popen) -> dict[str, IO[bytes]]:
+    """A node process's ``out`` and ``err`` pipes (every node is started with both piped)."""
+    assert popen.stdout is not None and popen.stderr is not None
+    return {"out": popen.stdout, "err": popen.stderr}

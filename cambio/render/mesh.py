@@ -136,9 +136,9 @@ def primitive(shape: str, dims: tuple[float, ...], tol: float = DEFAULT_TOL) -> 
     if shape == "sphere":
         return sphere(dims[0], tol)
     if shape == "box":
-        return box(dims)  # type: ignore[arg-type]
+        return box((dims[0], dims[1], dims[2]))
     if shape == "cylinder":
         return cylinder(dims[0], dims[1], tol)
     if shape == "plane":
-        return plane(dims)  # type: ignore[arg-type]
+        return plane((dims[0], dims[1]))
     raise ValueError(f"unknown shape {shape!r}")

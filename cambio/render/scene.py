@@ -287,8 +287,8 @@ def _parse_overview(data: Any, where: str) -> OverviewSpec:
     _no_unknown(data, _OVERVIEW_KEYS, where)
     d = OverviewSpec()
     spec = OverviewSpec(
-        position=_vector(data.get("position", d.position), 3, f"{where}: field 'position'"),
-        look_at=_vector(data.get("look_at", d.look_at), 3, f"{where}: field 'look_at'"),
+        position=_vector3(data.get("position", d.position), f"{where}: field 'position'"),
+        look_at=_vector3(data.get("look_at", d.look_at), f"{where}: field 'look_at'"),
         fov_deg=_number(data.get("fov_deg", d.fov_deg), f"{where}: field 'fov_deg'"),
         width=_size(data.get("width", d.width), f"{where}: field 'width'"),
         height=_size(data.get("height", d.height), f"{where}: field 'height'"))
@@ -385,18 +385,22 @@ def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
     return tuple(_number(v, where) for v in value)
 
 
+def _vector3(value: Any, where: str) -> tuple[float, float, float]:
+    x, y, z = _vector(value, 3, where)
+    return x, y, z
+
+
 def _color(value: Any, where: str) -> tuple[float, float, float]:
-    rgb = _vector(value, 3, where)
+    rgb = _vector3(value, where)
     if not all(0.0 <= c <= 1.0 for c in rgb):
         raise SceneError(f"{where}: colour components must be in [0, 1], got {list(rgb)}")
-    return rgb  # type: ignore[return-value]
+    return rgb
 
 
 def _orientation(data: Mapping[str, Any], where: str) -> tuple[float, float, float]:
     if "orientation" in data and "orientation_deg" in data:
         raise SceneError(f"{where}: give either 'orientation' or 'orientation_deg', not both")
     if "orientation_deg" in data:
-        rpy = _vector(data["orientation_deg"], 3, f"{where}: field 'orientation_deg'")
-        return tuple(math.radians(a) for a in rpy)  # type: ignore[return-value]
-    return _vector(data.get("orientation", (0.0, 0.0, 0.0)), 3,  # type: ignore[return-value]
-                   f"{where}: field 'orientation'")
+        roll, pitch, yaw = _vector3(data["orientation_deg"], f"{where}: field 'orientation_deg'")
+        return math.radians(roll), math.radians(pitch), math.radians(yaw)
+    return _vector3(data.get("orientation", (0.0, 0.0, 0.0)), f"{where}: field 'orientation'")

@@ -50,7 +50,7 @@ def head_description(info: m.HeadInfo) -> HeadDescription:
     if len(info.tilt_axis_offset) != 3 or set(info.eye_y) != {"left", "right"}:
         raise ValueError(f"head needs tilt_axis_offset [x, y, z] and eye_y {{left, right}}, got "
                          f"{info.tilt_axis_offset} and {info.eye_y}")
-    return HeadDescription(tilt_axis_offset=tuple(info.tilt_axis_offset),  # type: ignore[arg-type]
+    return HeadDescription(tilt_axis_offset=tuple(info.tilt_axis_offset),
                            eye_y=dict(info.eye_y),
                            limits={n: JointLimits(*v) for n, v in info.limits.items()})
 
@@ -69,7 +69,7 @@ def avatars(msg: m.Scene) -> list[AvatarSpec]:
         color = tuple(obj.color) if len(obj.color) == 3 else (0.85, 0.68, 0.55)
         out.append(AvatarSpec(name=obj.name, base=obj.pose_matrix(),
                               head=head_description(obj.head), joints=joints,
-                              color=color, iris_color=(0.15, 0.35, 0.75)))  # type: ignore[arg-type]
+                              color=color, iris_color=(0.15, 0.35, 0.75)))
     return out
 
 

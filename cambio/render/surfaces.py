@@ -107,5 +107,5 @@ def nearest_surface(point: np.ndarray, scene: Scene,
     """(name, distance in m) of the scene surface nearest ``point`` (world); arguments as
     :func:`surface_distances`."""
     distances = surface_distances(point, scene, avatar_joints, agent)
-    name = min(distances, key=distances.get)
+    name = min(distances, key=lambda n: distances[n])
     return name, distances[name]

@@ -255,7 +255,7 @@ class Registry:
     def _heartbeat(self, req: dict) -> dict:
         name, pid = req.get("name"), req.get("pid")
         entry = self.nodes.get(name) if isinstance(name, str) else None
-        if entry is None or entry["pid"] != pid:
+        if not isinstance(name, str) or entry is None or entry["pid"] != pid:
             return {"error": f"no node {str(name)[:80]!r} of pid {pid!r} is registered",
                     "unknown": True}
         self.seen[name] = time.monotonic()

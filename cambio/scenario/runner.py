@@ -81,7 +81,7 @@ def run_target(client: GraphClient, seen: Observer, head: HeadDescription,
     reason = state.reason if state is not None else \
         f"no final /gaze/state within {target.timeout_s:g} s"
     point = state.target if state is not None and state.target is not None else (
-        list(target.spec.world) if target.spec.kind == "world" else None)
+        None if target.spec.world is None else list(target.spec.world))
     eye_error = offsets = None
     if point is not None:
         try:

@@ -182,7 +182,7 @@ class Resolver:
             if msg.phase == "fixated" and on_step and p.settled_at is None:
                 p.settled_at = msg.header.stamp
             elif msg.phase in ("unreachable", "invalid") and (on_step or msg.target is None):
-                self._fail(msg.phase, f"{p.what}: control refused {_fmt(p.point)}: {msg.reason}")
+                self._fail(p, msg.phase, f"{p.what}: control refused {_fmt(p.point)}: {msg.reason}")
         return self._end()
 
     def on_request(self, req: m.AttentionRequest, now: float) -> list[Output]:
@@ -341,7 +341,7 @@ class Resolver:
         try:
             step = v.measure(ref.image, ref.camera, oth.image, oth.camera)
         except dp.DisparityError as exc:
-            self._fail("no_surface", f"disparity vergence, step {v.steps}: {exc}")
+            self._fail(p, "no_surface", f"disparity vergence, step {v.steps}: {exc}")
             return
         d = step.disparity
         self.log.debug("request %d: step %d: disparity %.2f px (level %d, NCC %.2f), depth "
@@ -384,7 +384,7 @@ class Resolver:
         self.pending = p
         problem = m.point_problem(p.point, f"the {p.source.replace('_', ' ')}")
         if problem:
-            self._fail("invalid", problem)
+            self._fail(p, "invalid", problem)
             return
         p.sent_at, p.settled_at = self._now, None
         self._out.append(m.GazeTarget(point=[float(x) for x in p.point], request=p.request,
@@ -397,7 +397,7 @@ class Resolver:
             return
         what = ("control did not fixate" if p.settled_at is None
                 else "no pair of eye frames fixating")
-        self._fail("invalid", f"{p.what}: {what} {_fmt(p.point)} within {timeout:g} s")
+        self._fail(p, "invalid", f"{p.what}: {what} {_fmt(p.point)} within {timeout:g} s")
 
     def _settled(self, p: _Step, frames: Mapping[str, m.Image] | Mapping[str, m.Depth]) -> bool:
         """Whether control fixated the step and both eyes' latest ``frames`` were taken with
@@ -417,8 +417,9 @@ class Resolver:
                 return False
         return True
 
-    def _fail(self, phase: str, reason: str) -> None:
-        req = self.pending.request
+    def _fail(self, step: _Step, phase: str, reason: str) -> None:
+        """End the pending ``step`` and its request with a failure."""
+        req = step.request
         self.pending = None
         self._answer_failure(req, phase, reason)
 

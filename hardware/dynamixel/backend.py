@@ -270,7 +270,7 @@ class DynamixelBackend(Backend):
         return True
 
     def _decode_block(self) -> None:
-        group = self._read_group
+        group = _opened(self._read_group)
         ids = [s.id for s in self._servos]
         pos = np.array([group.getData(i, ct.PRESENT_POSITION, 4) for i in ids], dtype=np.int64)
         vel = np.array([group.getData(i, ct.PRESENT_VELOCITY, 4) for i in ids], dtype=np.int64)
@@ -283,7 +283,7 @@ class DynamixelBackend(Backend):
                                    else 1e-3) for v, s in zip(load, self._servos, strict=True)])
 
     def _poll_hardware_errors(self) -> None:
-        group = self._error_group
+        group = _opened(self._error_group)
         if not self._link.sync_read(group, "hardware_error"):
             self._diagnose("sync read of Hardware Error Status")
             return
@@ -412,3 +412,10 @@ def _check_latency_timer(path: str, log: logging.Logger) -> None:
     if value > 1:
         log.warning("%s: USB latency timer is %d ms, which caps the bus at a few cycles per "
                     "%d ms; set it to 1 ms: echo 1 | sudo tee %s", path, value, value, timer)
+
+
+def _opened(group: sdk.GroupSyncRead | None) -> sdk.GroupSyncRead:
+    """A sync-read group of the open bus (they are made when the backend opens)."""
+    if group is None:
+        raise HardwareError("the servo bus is not open")
+    return group

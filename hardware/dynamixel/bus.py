@@ -207,8 +207,8 @@ class Bus:
     def _dispatch(self, item: p.Packet | p.BadCrc, arrival: float) -> None:
         with self._lock:
             now = time.monotonic()
-            for servo in self.servos.values():
-                servo.advance(now)
+            for each in self.servos.values():
+                each.advance(now)
             baud = self._host_baud()
             listening = {i: s for i, s in self.servos.items() if s.online(now)
                          and (baud is None or ct.BAUD_RATES[s.get("baud_rate")] == baud)}

@@ -105,7 +105,8 @@ class Link:
     def drain(self, seconds: float = _DRAIN_S) -> None:
         """Let late bytes arrive for ``seconds``, then drop them."""
         time.sleep(seconds)
-        self.port.clearPort()
+        if self.port is not None:
+            self.port.clearPort()
 
     def result_text(self, result: int) -> str:
         return self.ph.getTxRxResult(result)
