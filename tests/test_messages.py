@@ -42,6 +42,10 @@ def samples() -> list[m.Message]:
                                                                        "right": -0.03},
                             limits={"neck_pan": [-2.0, 2.0, 5.0, 26.0]}))]),
         m.Count(value=3, text="x"),
+        m.BodyOdometry(x=2.5, y=-1.0, yaw=-3.0, vx=1.2, vy=0.1, yaw_rate=0.4),
+        m.NavigationGoal(kind="object", object="ball", distance=0.5, goal_id=7),
+        m.NavigationState(phase="no_path", goal=[4.0, 1.0], reason="goal inside 'table'",
+                          path=[[0.0, 0.0], [4.0, 1.0]], distance_left=4.1),
         m.Array(data=np.arange(12, dtype=np.int16).reshape(3, 4)),
     ]
 
@@ -189,6 +193,16 @@ def test_a_depth_whose_identity_image_has_another_size_is_refused() -> None:
                   ids=np.zeros((4, 5), np.uint16))
     with pytest.raises(m.FieldTypeError, match="identity image of shape"):
         encode("/env/left/depth", msg)
+
+
+@pytest.mark.parametrize("fields, problem", [
+    ({"x": float("nan")}, "field 'x': expected a finite number"),
+    ({"yaw_rate": float("inf")}, "field 'yaw_rate': expected a finite number"),
+    ({"y": -2e4}, "beyond the 10000 m limit"),
+])
+def test_an_odometry_off_the_map_or_not_finite_is_refused(fields: dict, problem: str) -> None:
+    with pytest.raises(m.FieldTypeError, match=problem):
+        encode("/body/odometry", m.BodyOdometry(**fields))
 
 
 def test_a_phase_travels_as_its_string_and_equals_it() -> None:
