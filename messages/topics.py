@@ -4,7 +4,10 @@ interface change."""
 EYES = ("left", "right")
 """The head's two eyes, each with its camera (left first, as in every per-eye pair)."""
 CAMERAS = (*EYES, "overview")
-"""Every camera of the environment: the eyes' and the fixed overview camera."""
+"""The environment's colour cameras: the eyes' and the fixed overview camera."""
+BODY_CAMERA = "body"
+"""The environment's depth-only camera on the agent's body (level, along the body's +x): its
+depth images on ``depth_topic(BODY_CAMERA)``, for obstacle avoidance."""
 
 
 def image_topic(camera: str) -> str:

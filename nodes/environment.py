@@ -8,6 +8,11 @@ Subscribes:
   follow them by forward kinematics. A change triggers a render right away (at most
   ``max_rate_hz``), otherwise the eyes render at ``rate_hz``.
 - ``/avatars/<name>/joint_states`` for each avatar of the scene: that head's joints (rad).
+- ``/body/odometry`` (BodyOdometry, latest only): the agent's body; the eyes, the body camera
+  and the agent's own avatar sit on it (world → body → neck → eyes), its pose extrapolated to
+  each render's time (:class:`cambio.kinematics.body.BodyTracker`: a refused message is logged
+  and ignored; none yet = the body at the world origin). A new pose triggers a render as a
+  joint change does.
 
 Publishes:
 - ``/env/{left,right,overview}/image`` (Image: H×W×3 uint8 RGB) and ``/env/{...}/depth``
@@ -15,6 +20,10 @@ Publishes:
   object-identity image ``ids`` of the same render pass: H×W uint16, each pixel's object id),
   each with its camera's intrinsics and world pose (CameraInfo). A camera nobody subscribes to
   is not rendered.
+- ``/env/body/depth`` (Depth with ids; no colour image): the body camera
+  (``topics.BODY_CAMERA``), at the body's origin, level, looking along the body's +x
+  (``body_camera_*`` parameters: 128×64 pixels, 100° horizontal FOV), rendered with the eyes
+  when subscribed. It does not see the agent's own head.
 - ``/env/scene`` (Scene) on start, on every change and at ``scene_rate_hz``: the one source of
   the scene for the other nodes. The objects (id, shape, pose, sizes in metres: sphere
   [radius], box [x, y, z], cylinder [radius, height], plane [x, y]) and the avatars (shape
@@ -39,6 +48,7 @@ import time
 
 from cambio import messages as m
 from cambio.kinematics import JOINT_NAMES, HeadDescription
+from cambio.kinematics.body import BodyTracker
 from cambio.messages import topics
 from cambio.render import Renderer, Scene, SceneError, load_scene
 from cambio.render.scene_message import scene_message
@@ -61,8 +71,10 @@ def load_setup(scene: str, head: str) -> tuple[Scene, HeadDescription]:
 class EnvironmentNode(Node):
     PUBLISHES = (*(Pub(topics.image_topic(cam), m.Image) for cam in topics.CAMERAS),
                  *(Pub(topics.depth_topic(cam), m.Depth) for cam in topics.CAMERAS),
+                 Pub(topics.depth_topic(topics.BODY_CAMERA), m.Depth),
                  Pub(topics.SCENE, m.Scene))
     SUBSCRIBES = (Sub(topics.JOINT_STATES, m.JointState, Latest(1)),
+                  Sub(topics.BODY_ODOMETRY, m.BodyOdometry, Latest(1)),
                   Sub(topics.avatar_joint_states("*"), m.JointState, Latest(1),
                       when="one per avatar of the scene"))
     """Renders the scene from the agent's eyes and an overview camera (see module docstring)."""
@@ -92,6 +104,10 @@ class EnvironmentNode(Node):
         Param("overview_look_at", list, [], "point the overview camera looks at [x, y, z] (m); "
               "[] = the scene file's"),
         Param("scene_rate_hz", float, 1.0, "rate of /env/scene (Hz)", min=0.01, live=False),
+        Param("body_camera_width", int, 128, "body camera width (pixels)", min=8, max=4096),
+        Param("body_camera_height", int, 64, "body camera height (pixels)", min=8, max=4096),
+        Param("body_camera_fov_deg", float, 100.0, "body camera's horizontal field of view "
+              "(deg)", min=1.0, max=170.0),
     )
 
     def on_start(self) -> None:
@@ -116,7 +132,9 @@ class EnvironmentNode(Node):
         self._last_eyes = 0.0
         self._warned: set[str] = set()
         self._announce = True
+        self.body = BodyTracker()
         self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
+        self.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self.on_odometry, queue=Latest(1))
         self._avatar_subs: set[str] = set()
         self._subscribe_avatars()
         self.timer(self.params["rate_hz"], self._periodic)
@@ -174,6 +192,14 @@ class EnvironmentNode(Node):
             if time.monotonic() - self._last_eyes >= 0.9 / self.params["max_rate_hz"]:
                 self.render_eyes()
 
+    def on_odometry(self, msg: m.BodyOdometry) -> None:
+        """The body's pose: the eyes move with it, rendered at once (at most ``max_rate_hz``)."""
+        if not self.body.take(msg, time.time(), self.log):
+            return
+        self._dirty = True
+        if time.monotonic() - self._last_eyes >= 0.9 / self.params["max_rate_hz"]:
+            self.render_eyes()
+
     # --- outputs ---------------------------------------------------------------------------
 
     def _periodic(self) -> None:
@@ -187,17 +213,35 @@ class EnvironmentNode(Node):
 
     def render_overview(self) -> None:
         if self._wanted("overview"):
+            self.renderer.set_base(self.body.at(time.time()).base)
             self._publish("overview", self._overview, show_self=True)
 
     def render_eyes(self) -> None:
-        """Render and publish both eye cameras at the current joint positions."""
+        """Render and publish both eye cameras at the current joint positions and body pose,
+        and the body camera when subscribed."""
         self._last_eyes = time.monotonic()
         self._dirty = False
         p = self.params
+        self.renderer.set_base(self.body.at(time.time()).base)
         cams = self.renderer.eye_cameras(p["width"], p["height"], p["fov_deg"], *self._clip)
         for eye, cam in cams.items():
             if self._wanted(eye):
                 self._publish(eye, cam, show_self=False)
+        if self.has_subscribers(topics.depth_topic(topics.BODY_CAMERA)):
+            self._publish_body_depth()
+
+    def _publish_body_depth(self) -> None:
+        p = self.params
+        try:
+            cam = self.renderer.body_camera(p["body_camera_width"], p["body_camera_height"],
+                                            p["body_camera_fov_deg"], *self._clip)
+        except ValueError as exc:
+            self._warn("body camera", f"body camera not rendered: {exc}")
+            return
+        _, depth, ids = self.renderer.render_ids(cam, show_self=False)
+        self.publish(topics.depth_topic(topics.BODY_CAMERA),
+                     m.Depth(camera=cam, depth=depth, ids=ids, revision=self.revision,
+                             scene_revision=self.scene_revision))
 
     def publish_scene(self) -> None:
         self.publish(topics.SCENE, scene_message(self.renderer.scene, self.renderer.avatar_joints,

@@ -6,12 +6,14 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from cambio import kinematics
 from cambio import messages as m
 from cambio.camera import project
 from cambio.kinematics import JOINT_NAMES, HeadDescription, eye_poses, optical_pose
@@ -54,6 +56,7 @@ def test_environment_node_renders_what_the_joint_states_say(tmp_path: Path) -> N
     with launched(LAUNCH, args) as graph, GraphClient(master=graph.master) as c:
         try:
             _check_graph(c, head, bob)
+            _check_body(c, head)
             _check_scene_param(c, tmp_path)
         except (TimeoutError, AssertionError) as exc:
             raise AssertionError(f"{exc}\n--- graph output ---\n{graph.output()}") from exc
@@ -115,6 +118,38 @@ def _check_graph(c: GraphClient, head: HeadDescription, bob) -> None:
     right = c.wait_for(topics.image_topic("right"), timeout=5)
     assert np.allclose(right.camera.pose_matrix(),
                        optical_pose(eye_poses(head, np.zeros(5))["right"]))
+
+
+def _check_body(c: GraphClient, head: HeadDescription) -> None:
+    """The body camera and the eyes ride on the body of /body/odometry; bad odometry is
+    ignored."""
+    c.subscribe(topics.depth_topic(topics.BODY_CAMERA))
+    c.wait_for_subscribers(topics.BODY_ODOMETRY, timeout=5)
+    body = (1.5, 0.7, -math.pi / 2)  # 1 m to the ball's left, facing it (the ball: −y)
+    c.publish(topics.BODY_ODOMETRY, m.BodyOdometry(x=body[0], y=body[1], yaw=body[2]))
+    at_body = kinematics.body_pose(*body)
+    frame = c.wait_for(topics.depth_topic(topics.BODY_CAMERA),
+                       lambda x: _pose_is(x, optical_pose(at_body)), timeout=10)
+    assert frame.depth.shape == frame.ids.shape == (64, 128)
+    u, v = project([1.5, -0.3, 0.1], frame.camera).astype(int)
+    scene = c.wait_for(topics.SCENE, timeout=5)
+    assert frame.ids[v, u] == {o.name: o.id for o in scene.objects}["ball"]
+    assert abs(frame.depth[v, u] - 0.95) < 0.01
+    joints = _joints(left_eye_pan=math.radians(14.0)).as_dict()  # the last ones sent
+    eyes = eye_poses(head, joints, at_body)
+    c.wait_for(topics.image_topic("left"), lambda x: _pose_is(x, optical_pose(eyes["left"])),
+               timeout=5)
+    # odometry stamped in the future is refused (logged): the body stays where it was
+    c.publish(topics.BODY_ODOMETRY, m.BodyOdometry(header=m.Header(stamp=time.time() + 60),
+                                                   x=0.0, y=0.0))
+    c.spin_for(0.3)
+    c.inbox[topics.depth_topic(topics.BODY_CAMERA)].clear()
+    later = c.wait_for(topics.depth_topic(topics.BODY_CAMERA), timeout=5)
+    assert _pose_is(later, optical_pose(at_body))
+    c.publish(topics.BODY_ODOMETRY, m.BodyOdometry())  # back to the origin for what follows
+    c.wait_for(topics.image_topic("left"),
+               lambda x: _pose_is(x, optical_pose(eye_poses(head, joints)["left"])),
+               timeout=5)
 
 
 def _check_scene_param(c: GraphClient, tmp_path: Path) -> None:

@@ -19,6 +19,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 FED_FROM_OUTSIDE = {
     "/demo/say": "told from the command line: cambio topic pub /demo/say '{value: 1}'",
+    "/body/odometry": "a body's odometry (a robot base, a test's publisher); without it the "
+                      "body stands at the world origin",
 }
 """Topics a packaged graph subscribes to that no node of it publishes, and who feeds them."""
 

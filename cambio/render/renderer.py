@@ -27,6 +27,7 @@ from cambio.kinematics import (
     trans,
 )
 from cambio.messages import SELF_ID, CameraInfo
+from cambio.messages.topics import BODY_CAMERA
 
 from . import mesh as meshes
 from .scene import AvatarSpec, Scene
@@ -164,11 +165,12 @@ def avatar_parts(head: HeadDescription, joints: Mapping[str, float], base: np.nd
 
 
 class Renderer:
-    """Renders a :class:`Scene` plus the agent's own head (at the world origin) and the scene's
-    avatars at their current joint positions.
+    """Renders a :class:`Scene` plus the agent's own head (on its body, at ``base`` =
+    world_T_base, the world origin until :meth:`set_base`) and the scene's avatars at their
+    current joint positions.
 
     The agent's own head shows only in cameras rendered with ``show_self=True`` (the overview):
-    its eye cameras sit inside its eyeballs.
+    its eye cameras sit inside its eyeballs, its body camera inside its neck.
     """
 
     def __init__(self, scene: Scene, head: HeadDescription | None = None,
@@ -176,6 +178,7 @@ class Renderer:
         self.scene = scene
         self.head = head or HeadDescription()
         self.joints: dict[str, float] = dict.fromkeys(JOINT_NAMES, 0.0)
+        self.base = np.eye(4)
         self.avatar_joints = {a.name: dict(a.joints) for a in scene.avatars}
         self.ctx = shared_context()
         self.prog = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
@@ -209,13 +212,29 @@ class Renderer:
             if math.isfinite(value):
                 target[name] = head.limits[name].clamp(float(value))
 
+    def set_base(self, base: np.ndarray) -> None:
+        """Place the agent's body: ``base`` is world_T_base (4×4, the head description's base
+        frame, :func:`cambio.kinematics.body_pose`)."""
+        base = np.asarray(base, dtype=float)
+        if base.shape != (4, 4) or not np.all(np.isfinite(base)):
+            raise ValueError(f"body pose must be a finite 4×4 transform, got {base!r}")
+        self.base = base.copy()
+
     # --- cameras ---------------------------------------------------------------------------
 
     def eye_cameras(self, width: int = 256, height: int = 256, fov_deg: float = 60.0,
                     near: float = DEFAULT_NEAR, far: float = DEFAULT_FAR) -> dict[str, CameraInfo]:
         """The agent's ``left`` and ``right`` eye cameras at the current joint positions."""
         return {eye: camera_info(eye, width, height, fov_deg, optical_pose(pose), near, far)
-                for eye, pose in eye_poses(self.head, self.joints).items()}
+                for eye, pose in eye_poses(self.head, self.joints, self.base).items()}
+
+    def body_camera(self, width: int = 128, height: int = 64, fov_deg: float = 100.0,
+                    near: float = DEFAULT_NEAR, far: float = DEFAULT_FAR) -> CameraInfo:
+        """The agent's ``body`` camera: at the body's origin, level, looking along the body's
+        +x (its optical frame is the base frame's, z along base +x)."""
+        self.check_image_size(width, height, "body camera")
+        return camera_info(BODY_CAMERA, width, height, fov_deg, optical_pose(self.base), near,
+                           far)
 
     def overview_camera(self, width: int | None = None, height: int | None = None,
                         fov_deg: float | None = None, position=None, look_at_point=None,
@@ -315,7 +334,7 @@ class Renderer:
         for av in self.scene.avatars:
             items += self._avatar_items(av)
         if show_self:
-            items += avatar_parts(self.head, self.joints, np.eye(4), (0.85, 0.68, 0.55),
+            items += avatar_parts(self.head, self.joints, self.base, (0.85, 0.68, 0.55),
                                   (0.35, 0.25, 0.15), SELF_ID)
         return items
 
