@@ -128,10 +128,10 @@ class BodyTracker:
         """The body at time ``t`` (s): the latest pose moved on by its velocity for up to
         ``max_extrapolation_s``; past that it is stale and held there, still. Never earlier
         than the stamp (a late tick sees the latest pose)."""
-        b = self.latest
-        if b is None:
+        b, stamp = self.latest, self.stamp
+        if b is None or stamp is None:
             return AT_ORIGIN
-        age = t - self.stamp
+        age = t - stamp
         if age > self.max_extrapolation_s:
             return _moved(b, self.max_extrapolation_s, still=True)
         return _moved(b, max(age, 0.0), still=False)
