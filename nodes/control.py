@@ -48,7 +48,7 @@ import numpy as np
 
 from cambio import messages as m
 from cambio.control import Controller, ControlLoop, GazeStatus, TimingConfig
-from cambio.control.policy import make_policy
+from cambio.control.policy import POLICIES, make_policy
 from cambio.hardware import BACKENDS, HardwareError, make_backend
 from cambio.kinematics import JOINT_NAMES, HeadDescription
 from cambio.messages import topics
@@ -103,7 +103,7 @@ class ControlNode(Node):
         Param("backend", str, "sim", "motor backend", choices=BACKENDS, live=False),
         Param("head", str, "", "head description YAML ('' = the default head)", live=False),
         Param("policy", str, "thesis", "eye–neck coordination policy",
-              choices=("thesis", "human")),
+              choices=tuple(POLICIES)),
         Param("dynamixel_config", str, "", "Dynamixel servo configuration YAML "
                                            "('' = the packaged default)", live=False),
         Param("port", str, "", "Dynamixel serial port ('' = the configuration's)",

@@ -214,7 +214,7 @@ def test_bad_input_from_the_page_is_a_visible_error_and_changes_nothing(live: Li
 def test_live_parameters_and_looks_by_name_and_world_point(live: Live) -> None:
     page, client = live.page, live.client
     page.wait_for_selector("#param-policy option", state="attached", timeout=10_000)
-    assert page.locator("#param-policy option").all_inner_texts() == ["thesis", "human"]
+    assert page.locator("#param-policy option").all_inner_texts() == ["thesis", "thesis_literal", "human"]
     assert page.locator("#param-decision_mode").input_value() == "idle"
     page.select_option("#param-policy", "human")
     deadline = time.monotonic() + 10

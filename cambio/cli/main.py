@@ -18,6 +18,7 @@ COMMANDS = (
     "cambio.cli.launch_graph",
     "cambio.cli.snapshot",
     "cambio.cli.scenario",
+    "cambio.cli.experiment",
     "cambio.cli.look",
     "cambio.cli.dynamixel_emulator",
     "cambio.cli.keys",

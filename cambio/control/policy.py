@@ -13,6 +13,10 @@ delay and duration. Joint vectors are in :data:`~cambio.kinematics.JOINT_NAMES` 
   the neck stops at its limits and the eyes take up the rest. Where the rules find no pose, the
   whole neck range is searched (:func:`~cambio.control.targets.fixating_pose`): the target is
   ``unreachable`` only when no pose within the limits fixates it.
+- :class:`ThesisLiteralPolicy` (``thesis_literal``): the same order, with the neck decisions
+  taken in the thesis' own units (its limits read as units of sideways displacement at the
+  target, :mod:`cambio.control.literal`), the angles still solved exactly; where that pose
+  leaves the eyes beyond their limits, as ``thesis``.
 - :class:`HumanPolicy` (``human``): eyes lead with a saccade; for gaze shifts larger than
   ``head_threshold_deg`` the head follows, taking a share that grows with amplitude while the
   eyes' share levels off (Freedman & Sparks 1997), and the eyes counter-rotate while the neck
@@ -41,6 +45,7 @@ from cambio.kinematics import (
 )
 from cambio.kinematics.inverse import EYE_TILT, LEFT_PAN, NECK_PAN, NECK_TILT, RIGHT_PAN
 
+from .literal import literal_goal
 from .targets import Rejection, fixating_pose
 from .timing import TimingConfig, minimum_jerk
 
@@ -205,9 +210,14 @@ class ThesisPolicy(Policy):
     name = "thesis"
     ORDER = ((NECK_TILT,), (EYE_TILT,), (NECK_PAN,), (LEFT_PAN, RIGHT_PAN))
 
+    def goal(self, head: HeadDescription, point: np.ndarray, start: np.ndarray,
+             timing: TimingConfig, base: np.ndarray | None = None) -> np.ndarray | Rejection:
+        """The final joint vector (rad) for ``point`` from ``start``."""
+        return thesis_neck(head, point, start[NECK_PAN], start[NECK_TILT], timing, base)
+
     def plan(self, head: HeadDescription, point: np.ndarray, start: np.ndarray,
              timing: TimingConfig, base: np.ndarray | None = None) -> Plan | Rejection:
-        goal = thesis_neck(head, point, start[NECK_PAN], start[NECK_TILT], timing, base)
+        goal = self.goal(head, point, start, timing, base)
         if isinstance(goal, Rejection):
             return goal
         stages, q = [], start.copy()
@@ -220,6 +230,18 @@ class ThesisPolicy(Policy):
             stages.append(Stage((track,)))
             q = track.goal
         return Plan(start.copy(), goal, tuple(stages))
+
+
+class ThesisLiteralPolicy(ThesisPolicy):
+    """The thesis' order, its neck decisions in its own units (module doc)."""
+
+    name = "thesis_literal"
+
+    def goal(self, head: HeadDescription, point: np.ndarray, start: np.ndarray,
+             timing: TimingConfig, base: np.ndarray | None = None) -> np.ndarray | Rejection:
+        literal = literal_goal(head, point, start[NECK_PAN], start[NECK_TILT], base)
+        return literal if literal is not None else super().goal(head, point, start, timing,
+                                                                base)
 
 
 class HumanPolicy(Policy):
@@ -331,7 +353,8 @@ def _least_feasible(pose: Callable[[float], np.ndarray | None], low: float,
     return best
 
 
-POLICIES: dict[str, type[Policy]] = {"thesis": ThesisPolicy, "human": HumanPolicy}
+POLICIES: dict[str, type[Policy]] = {"thesis": ThesisPolicy, "thesis_literal": ThesisLiteralPolicy,
+                                     "human": HumanPolicy}
 
 
 def make_policy(name: str) -> Policy:

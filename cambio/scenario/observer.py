@@ -10,15 +10,19 @@ from cambio import messages as m
 from cambio.kinematics import joint_vector
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Latest
+from cambio.runtime.wiring import QueuePolicy
+
+LATEST = Latest(1)
 
 
 class Observer:
-    """The latest joint state and eye-camera intrinsics seen on the graph."""
+    """The latest joint state and eye-camera intrinsics seen on the graph. ``joints_queue``:
+    how joint states wait for the callback (a subclass that records every one keeps all)."""
 
-    def __init__(self, client: GraphClient):
+    def __init__(self, client: GraphClient, joints_queue: QueuePolicy = LATEST):
         self.joints: m.JointState | None = None
         self.intrinsics: dict[str, m.CameraInfo | None] = {"left": None, "right": None}
-        client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=Latest(1))
+        client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=joints_queue)
         for eye in self.intrinsics:
             client.subscribe(topics.depth_topic(eye), m.Depth, self._camera(eye), queue=Latest(1))
 

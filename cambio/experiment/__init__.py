@@ -1,0 +1,9 @@
+"""The thesis' chapter 6 reproduced on the real graph (``cambio experiment``).
+
+- :mod:`.thesis`: Tables 6.1 and 6.2 as printed, the thesis' units and their conversions, its
+  rule replayed in its units, the inconsistencies found;
+- :mod:`.scenes`: the thesis head and scenes (targets where the tables put them);
+- :mod:`.run`: each experiment on a launched graph, per mode, with its trajectories;
+- :mod:`.rows`, :mod:`.report`, :mod:`.figures`: the rows of ``results.json`` (DESIGN §11),
+  the Markdown report, the CSV and the figures.
+"""
