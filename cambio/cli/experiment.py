@@ -16,7 +16,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from cambio.experiment.run import EXPERIMENTS, MODES
+    from cambio.experiment import EXPERIMENTS, MODES
 
     p = sub.add_parser("experiment", help="reproduce the thesis' experiments (chapter 6)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -35,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _modes(text: str) -> list[str]:
-    from cambio.experiment.run import MODES
+    from cambio.experiment import MODES
 
     modes = [m.strip() for m in text.split(",") if m.strip()]
     unknown = [m for m in modes if m not in MODES]
@@ -47,12 +47,12 @@ def _modes(text: str) -> list[str]:
 
 def check_out_dir(path: Path) -> None:
     """Create ``path`` if needed and make sure files can be written there; ValueError why not."""
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--out {path}: not a folder")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ValueError(f"--out {path}: cannot create the folder: {exc.strerror}") from None
-    if not path.is_dir():
-        raise ValueError(f"--out {path}: not a folder")
     try:
         with tempfile.TemporaryFile(dir=path):
             pass
@@ -61,8 +61,9 @@ def check_out_dir(path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from cambio.experiment import EXPERIMENTS, MODES_OF
     from cambio.experiment.report import write_report
-    from cambio.experiment.run import EXPERIMENTS, MODES_OF, ExperimentError, run_series
+    from cambio.experiment.run import ExperimentError, run_series
 
     out = Path(args.out)
     try:

@@ -7,3 +7,11 @@
 - :mod:`.rows`, :mod:`.report`, :mod:`.figures`: the rows of ``results.json`` (DESIGN §11),
   the Markdown report, the CSV and the figures.
 """
+
+EXPERIMENTS = ("1", "2", "3")
+MODES = {"literal": ("thesis_literal", "zbuffer"), "exact": ("thesis", "zbuffer"),
+         "disparity": ("thesis", "disparity")}
+"""Mode -> (control policy, perception's vergence source)."""
+MODES_OF = {"1": ("literal", "exact", "disparity"), "2": ("literal", "exact", "disparity"),
+            "3": ("literal", "exact")}
+"""The modes each experiment runs in (experiment 3 has no screen points for the baseline)."""

@@ -32,6 +32,7 @@ from cambio.kinematics import JOINT_NAMES, HeadDescription, joint_vector
 from cambio.messages import topics
 from cambio.runtime import GraphClient, KeepAll
 from cambio.scenario import (
+    LaunchedGraph,
     Observer,
     Scenario,
     ScenarioTarget,
@@ -44,14 +45,10 @@ from cambio.scenario import (
 )
 from cambio.scenario.runner import MOVED_RAD
 
+from . import EXPERIMENTS, MODES
 from .scenes import SCENE_NAMES, head_path, launch_dir
 from .thesis import TABLES, screen_to_pixel
 
-EXPERIMENTS = ("1", "2", "3")
-MODES = {"literal": ("thesis_literal", "zbuffer"), "exact": ("thesis", "zbuffer"),
-         "disparity": ("thesis", "disparity")}
-MODES_OF = {"1": ("literal", "exact", "disparity"), "2": ("literal", "exact", "disparity"),
-            "3": ("literal", "exact")}
 PARTICIPANTS = (("front", "bob"), ("left", "alice"), ("right", "carol"))
 """Experiment 3's steps (Fig. 6.4 b–d): who sits where around the speaker, in the thesis' order."""
 TIMEOUT_S = {"literal": 8.0, "exact": 8.0, "disparity": 25.0}
@@ -167,6 +164,26 @@ def run_step(client: GraphClient, seen: Recorder, head: HeadDescription, step: s
                    round(outcome, 3))
 
 
+READY_SLICE_S = 2.0
+"""How often the wait for a ready graph looks whether the launcher has already given up."""
+
+
+def _wait_ready(graph: LaunchedGraph, client: GraphClient, timeout: float) -> None:
+    """:func:`~cambio.cli.gaze_request.wait_until_ready`, in slices, raising RuntimeError as
+    soon as the launcher exits (a required node that could not start ends the graph)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            wait_until_ready(client, False, min(READY_SLICE_S, max(0.1, deadline - time.monotonic())))
+            return
+        except TimeoutError:
+            if graph.process.poll() is not None:
+                raise RuntimeError(f"the graph stopped while starting (exit "
+                                   f"{graph.process.returncode})") from None
+            if time.monotonic() >= deadline:
+                raise
+
+
 def _wait_for_overview(client: GraphClient, timeout: float) -> None:
     """Block until perception has an overview depth frame (the targets are its pixels)."""
     deadline = time.monotonic() + timeout
@@ -210,7 +227,7 @@ def run_series(experiment: str, mode: str, *, launch_file: str | Path | None = N
                          registry_timeout=start_timeout) as graph, \
                 GraphClient(master=graph.master) as client:
             seen = Recorder(client)
-            wait_until_ready(client, False, start_timeout)
+            _wait_ready(graph, client, start_timeout)
             if experiment != "3":
                 _wait_for_overview(client, start_timeout)
             start = seen.position()
