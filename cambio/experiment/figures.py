@@ -101,7 +101,8 @@ def _mark_pixel(mark, camera) -> tuple[float, float] | None:
     p = np.asarray(mark, dtype=float)
     if to_optical(p, camera)[2] <= 0:
         return None
-    return project(p, camera)
+    u, v = project(p, camera)
+    return float(u), float(v)
 
 
 def step_figure(series: Series, path: Path, title: str) -> Path:

@@ -45,7 +45,8 @@ def thesis_joints_deg(dirs: Mapping[str, Direction], depth: float | None) -> dic
 
 def _depths(rows: tuple[Row, ...]) -> list[tuple[float | None, float | None]]:
     """(depth the initial directions were set for, depth of this row's target) per row."""
-    out, last = [], None
+    out: list[tuple[float | None, float | None]] = []
+    last: float | None = None
     for r in rows:
         here = -r.zbuffer[2] if r.zbuffer is not None else last
         out.append((last, here))
@@ -83,7 +84,7 @@ def experiment_rows(experiment: str, series: Mapping[str, Series]) -> list[dict[
     head = HeadDescription.load(head_path())
     rows = []
     table = TABLES.get(experiment)
-    literal_state = (Direction(0.0, 0.0), None)
+    literal_state: tuple[Direction, dict[str, Direction] | None] = (Direction(0.0, 0.0), None)
     for i, step in enumerate(main.steps):
         run = _run(step)
         row: dict[str, Any] = {"step": step.step, "target": step.target, **run,

@@ -246,8 +246,8 @@ def run_series(experiment: str, mode: str, *, launch_file: str | Path | None = N
 def _spec(given: dict) -> TargetSpec:
     if "object" in given:
         return TargetSpec("object", object=given["object"])
-    return TargetSpec("pixel", pixel=tuple(float(v) for v in given["pixel"]),
-                      camera=given["camera"])
+    u, v = (float(x) for x in given["pixel"])
+    return TargetSpec("pixel", pixel=(u, v), camera=given["camera"])
 
 
 def _tail(output: str, lines: int = 25) -> str:
