@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cambio.cli.main import main
 from cambio.experiment.figures import image_variance
 from cambio.render import load_scene
 
@@ -138,18 +139,30 @@ def test_report_files_and_figures(report):
     assert "VER_3" in text and "Table 6.1" in text
 
 
-def test_unknown_experiment_is_refused():
-    done = cli("4", "--out", "/tmp/never-written", timeout=30)
-    assert done.returncode == 2 and "invalid choice: '4'" in done.stderr
+def in_process(capsys, *args: str) -> tuple[int, str]:
+    """``cambio experiment ARGS`` in this process: (exit status, stderr)."""
+    try:
+        code = main(["experiment", *args])
+    except SystemExit as exc:  # argparse's refusals
+        code = int(exc.code or 0)
+    return code, capsys.readouterr().err
 
 
-def test_unwritable_out_is_refused(tmp_path):
+def test_unknown_experiment_or_mode_is_refused(tmp_path, capsys):
+    code, err = in_process(capsys, "4", "--out", str(tmp_path))
+    assert code == 2 and "invalid choice: '4'" in err
+    code, err = in_process(capsys, "1", "--modes", "literal,fast", "--out", str(tmp_path))
+    assert code == 2 and "unknown mode 'fast'" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unwritable_out_is_refused(tmp_path, capsys):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    done = cli("1", "--out", str(blocker / "report"), timeout=30)
-    assert done.returncode == 2 and "cannot create the folder" in done.stderr
-    done = cli("1", "--out", str(blocker), timeout=30)
-    assert done.returncode == 2 and "not a folder" in done.stderr
+    code, err = in_process(capsys, "1", "--out", str(blocker / "report"))
+    assert code == 2 and "cannot create the folder" in err
+    code, err = in_process(capsys, "1", "--out", str(blocker))
+    assert code == 2 and "not a folder" in err
 
 
 def test_graph_that_fails_to_start(tmp_path):

@@ -103,17 +103,18 @@ def markdown(rows: Mapping[str, list[dict]], figures: Mapping[str, list[str]]) -
 
 
 def _thesis_table(rows: list[dict]) -> list[str]:
-    out = ["| step | screen | Z-buffer (thesis) | Z-buffer (ours) | thesis final L, R, neck "
-           "| true (deg) | thesis' rule, replayed | rule moves |",
-           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    out = ["| step | screen | Z-buffer (thesis) | Z-buffer (ours) | thesis initial L, R, neck "
+           "| thesis final L, R, neck | final, true (deg) | thesis' rule, replayed | rule moves |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         t, rule = r["thesis"], r["literal_rule"]
         z = "–" if t["zbuffer"] is None else "(" + ", ".join(f"{v:g}" for v in t["zbuffer"]) + ")"
         ours = r.get("target_thesis_units")
         ours_s = "–" if ours is None else "(" + ", ".join(f"{v:.1f}" for v in ours) + ")"
+        ini = " ".join(_dir(t["initial"][k]) for k in ("left", "right", "neck"))
         fin = " ".join(_dir(t["final"][k]) for k in ("left", "right", "neck"))
         rep = " ".join(_dir(rule["final"][k]) for k in ("left", "right", "neck"))
-        out.append(f"| {r['step']} | {_dir(t['screen'])} | {z} | {ours_s} | {fin} | "
+        out.append(f"| {r['step']} | {_dir(t['screen'])} | {z} | {ours_s} | {ini} | {fin} | "
                    f"{_joints(r['thesis_deg']['final'])} | {rep} | "
                    f"{', '.join(rule['moved']) or 'nothing'} |")
     return out + [""]
