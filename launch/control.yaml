@@ -4,7 +4,7 @@
 arguments:
   - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
   - {name: head, default: "", description: "head description file ('' = the default head)"}
-  - {name: policy, default: thesis, description: "coordination policy: thesis or human"}
+  - {name: policy, default: thesis, description: "coordination policy: thesis, thesis_literal or human"}
   - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
   - {name: dynamixel_config, default: "", description: "Dynamixel configuration ('' = packaged)"}
   - {name: sim_latency_s, default: 0.0, description: "sim backend: goal latency (s)"}

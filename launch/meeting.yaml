@@ -7,7 +7,7 @@
 arguments:
   - {name: scene, default: meeting, description: "the meeting's scene (a file, or a packaged scene's name)"}
   - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
-  - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis or human"}
+  - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis, thesis_literal or human"}
   - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
   - {name: rate_hz, default: 30.0, description: "eye-camera render rate (Hz)"}
   - {name: viewer, default: true, description: "serve the live web viewer (true or false)"}

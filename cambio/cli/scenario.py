@@ -4,7 +4,7 @@ write what happened to each.
 A scenario file::
 
     backend: sim                  # or dynamixel, with port: /dev/ttyUSB0 (dynamixel_config:)
-    policy: thesis                # optional: thesis or human
+    policy: thesis                # optional: thesis, thesis_literal or human
     head: my_head.yaml            # optional head description (paths relative to this file)
     vergence_source: zbuffer      # optional, for perception: zbuffer or disparity
     scene:                        # optional; replaces the default scene entirely

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -43,7 +42,6 @@ from cambio.scenario import (
     run_target,
     start_graph,
 )
-from cambio.scenario.runner import MOVED_RAD
 
 from . import EXPERIMENTS, MODES
 from .scenes import SCENE_NAMES, head_path, launch_dir
@@ -253,17 +251,3 @@ def _spec(given: dict) -> TargetSpec:
 def _tail(output: str, lines: int = 25) -> str:
     text = output.splitlines()[-lines:]
     return "\n--- graph output (last lines) ---\n" + "\n".join(text) if text else ""
-
-
-def moved_threshold_deg() -> dict[str, float]:
-    """The change (deg) beyond which a joint counts as moved, per joint."""
-    return {n: float(np.degrees(MOVED_RAD[i])) for i, n in enumerate(JOINT_NAMES)}
-
-
-if __name__ == "__main__":  # a quick look: python -m cambio.experiment.run 1 literal
-    series = run_series(sys.argv[1], sys.argv[2] if len(sys.argv) > 2 else "literal")
-    for s in series.steps:
-        r = s.result
-        print(s.step, r.status, s.order, {k: round(float(np.degrees(v)), 2)
-                                          for k, v in r.joints.items()}, r.eye_error_deg,
-              r.settle_time_s, s.disparity_steps, r.reason)
