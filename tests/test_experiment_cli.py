@@ -60,7 +60,7 @@ def ry(a):
 
 def eye_errors_deg(joints_deg: dict, point) -> dict[str, float]:
     """Each eye's angle (deg) to ``point`` for the thesis head (eyes on the neck pivot at
-    y = ±10 units), the chain of DESIGN §9 written out here."""
+    y = ±10 units), the world_T_eye chain of cambio.kinematics.head written out here."""
     q = {k: math.radians(v) for k, v in joints_deg.items()}
     tilt = rz(q["neck_pan"]) @ ry(-q["neck_tilt"]) @ ry(-q["eye_tilt"])
     out = {}

@@ -33,7 +33,7 @@ def ry(a):
 
 def eye_axes(q):
     """Per eye (centre, axis) of the thesis head (eyes on the neck pivot, ±10 units in y),
-    DESIGN §9's chain written out here."""
+    the world_T_eye chain of cambio.kinematics.head written out here."""
     neck_pan, neck_tilt, eye_tilt, left, right = q
     r_tilt = rz(neck_pan) @ ry(-neck_tilt) @ ry(-eye_tilt)
     out = {}

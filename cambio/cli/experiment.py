@@ -1,7 +1,7 @@
 """``cambio experiment {1,2,3,all} --out DIR``: reproduce the thesis' chapter 6 on the real graph.
 
 Each experiment runs in each mode on a freshly launched graph (``launch/experiment.yaml``) and
-DIR receives ``report.md``, ``results.json`` (DESIGN §11), ``results.csv`` and the figures
+DIR receives ``report.md``, ``results.json`` (its rows: docs/experiments.md), ``results.csv`` and the figures
 (docs/experiments.md). Exit status 0 when every run completed, 1 when a graph did not start or
 stopped midway, 2 for bad arguments (an unknown experiment, an unusable DIR).
 """

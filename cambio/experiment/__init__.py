@@ -4,7 +4,7 @@
   rule replayed in its units, the inconsistencies found;
 - :mod:`.scenes`: the thesis head and scenes (targets where the tables put them);
 - :mod:`.run`: each experiment on a launched graph, per mode, with its trajectories;
-- :mod:`.rows`, :mod:`.report`, :mod:`.figures`: the rows of ``results.json`` (DESIGN §11),
+- :mod:`.rows`, :mod:`.report`, :mod:`.figures`: the rows of ``results.json`` (docs/experiments.md),
   the Markdown report, the CSV and the figures.
 """
 

@@ -1,5 +1,5 @@
 """Write an experiment run's report: ``report.md`` (tables and figures), ``results.json``
-(DESIGN §11), ``results.csv`` and the PNGs, all into one folder."""
+(its rows: docs/experiments.md), ``results.csv`` and the PNGs, all into one folder."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
 """One row per step of the thesis' tables: the thesis' values, the same in true degrees, the
-thesis' rule replayed in its units, and cambio's runs (DESIGN §11's ``results.json`` rows).
+thesis' rule replayed in its units, and cambio's runs; the rows of ``results.json``
+(docs/experiments.md describes them).
 
 True degrees: a thesis direction v (units sideways) set for a target d units in front stands
 for atan(v / d); it is given here with cambio's joint names and signs (a positive pan turns
@@ -119,7 +120,7 @@ def _round(d: Mapping[str, float]) -> dict[str, float]:
 
 
 def results_json(rows_by_experiment: Mapping[str, list[dict]]) -> dict[str, Any]:
-    """``{"experiments": {"1": [row, ...], ...}}`` (DESIGN §11)."""
+    """``{"experiments": {"1": [row, ...], ...}}``, the whole of ``results.json``."""
     return {"experiments": {k: v for k, v in rows_by_experiment.items()}}
 
 
