@@ -69,8 +69,9 @@ def sphere_centre(screen: tuple[int, int], zbuffer: tuple[float, float, float]) 
 def thesis_scene(experiment: str) -> dict:
     """The scene of experiment ``1`` or ``2`` as a scene-file mapping."""
     objects = []
-    for i, row in enumerate(r for r in TABLES[experiment] if r.zbuffer is not None):
-        centre = sphere_centre(row.screen, row.zbuffer)
+    picked = [(r, r.zbuffer) for r in TABLES[experiment] if r.zbuffer is not None]
+    for i, (row, zbuffer) in enumerate(picked):
+        centre = sphere_centre(row.screen, zbuffer)
         objects.append({"name": OBJECT_NAMES[experiment][row.step], "shape": "sphere",
                         "radius": round(SPHERE_RADIUS_UNITS * UNIT_M, 6),
                         "position": [round(float(v), 6) for v in centre],
