@@ -12,7 +12,7 @@ arguments:
   - {name: scene, default: "", description: "scene file, or a packaged scene's name ('' = the default scene)"}
   - {name: head, default: "", description: "head description file ('' = the default head)"}
   - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis or human"}
-  - {name: vergence_source, default: zbuffer, description: "target depth from the Z-buffer (zbuffer) or stereo disparity (disparity)"}
+  - {name: vergence_source, default: auto, description: "target depth from the Z-buffer (zbuffer), stereo disparity (disparity), or auto: disparity with real cameras, else the Z-buffer"}
   - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
   - {name: dynamixel_config, default: "", description: "Dynamixel configuration ('' = packaged)"}
   - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence or meeting (each avatar in turn)"}
@@ -23,6 +23,10 @@ arguments:
   - {name: rate_hz, default: 30.0, description: "eye-camera render rate (Hz)"}
   - {name: record, default: "", description: "MCAP file to record the run into ('' = no recording)"}
   - {name: record_compression, default: lz4, description: "the recording's chunk compression: lz4, zstd (files about half as large, half as fast) or none"}
+  - {name: cameras, default: "", description: "stereo calibration file of real eye cameras (docs/cameras.md): the camera node then publishes the eye images ('' = rendered eyes)"}
+  - {name: left_camera, default: "0", description: "left camera source, with cameras: V4L2 index or /dev/videoN, video file, image folder or OpenCV URL"}
+  - {name: right_camera, default: "1", description: "right camera source, with cameras"}
+  - {name: camera_latency_s, default: 0.0, description: "a frame's exposure-to-arrival delay (s), with cameras"}
   - {name: viewer, default: true, description: "serve the live web viewer (true or false)"}
   - {name: viewer_host, default: 127.0.0.1, description: "the viewer's address (0.0.0.0: every interface)"}
   - {name: viewer_port, default: 8080, description: "the viewer's TCP port (0: a free one)"}
@@ -30,7 +34,13 @@ arguments:
 include:
   - file: environment.yaml
     host: workstation
-    arguments: {scene: $(arg scene), head: $(arg head), rate_hz: $(arg rate_hz)}
+    arguments: {scene: $(arg scene), head: $(arg head), rate_hz: $(arg rate_hz),
+                real_cameras: $(arg cameras)}
+  - file: camera.yaml
+    host: head
+    if_set: $(arg cameras)
+    arguments: {calibration: $(arg cameras), left: $(arg left_camera),
+                right: $(arg right_camera), head: $(arg head), latency_s: $(arg camera_latency_s)}
   - file: perception.yaml
     host: workstation
     arguments: {vergence_source: $(arg vergence_source)}

@@ -9,6 +9,7 @@ arguments:
   - {name: height, default: 256, description: "eye image height (pixels)"}
   - {name: fov_deg, default: 60.0, description: "eye cameras' horizontal field of view (deg)"}
   - {name: overview_rate_hz, default: 10.0, description: "overview render rate (Hz); 0 = off"}
+  - {name: real_cameras, default: "", description: "calibration file of real eye cameras: when set, the camera node publishes the eye images and this node renders the overview only"}
 
 nodes:
   - name: environment
@@ -23,3 +24,4 @@ nodes:
       height: $(arg height)
       fov_deg: $(arg fov_deg)
       overview_rate_hz: $(arg overview_rate_hz)
+      real_cameras: $(arg real_cameras)

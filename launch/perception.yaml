@@ -2,7 +2,7 @@
 # frames. Usually included by a whole graph; on its own next to `cambio launch environment`:
 #   cambio launch perception vergence_source:=disparity
 arguments:
-  - {name: vergence_source, default: zbuffer, description: "target depth from the Z-buffer (zbuffer) or from stereo disparity (disparity)"}
+  - {name: vergence_source, default: auto, description: "target depth from the Z-buffer (zbuffer), from stereo disparity (disparity), or auto: disparity with real cameras, else the Z-buffer"}
   - {name: depth_max_age_s, default: 0.5, description: "oldest depth/image frame a request may use (s)"}
   - {name: features_rate_hz, default: 2.0, description: "fovea + features rate between fixations (Hz); 0 = at fixations only"}
 

@@ -15,6 +15,7 @@ from .base import (
     message_types,
     register,
 )
+from .camera import CAMERA_PHASES, CameraPhase, CameraState
 from .demo import Array, Count
 from .graph import (
     BACKGROUND_ID,
@@ -64,5 +65,5 @@ __all__ = [
     "SchemaVersionError", "Struct", "TruncatedMessageError", "array_field", "decode", "encode",
     "message_type", "message_types", "point_problem", "register", "topics",
     "BodyOdometry", "FINAL_NAVIGATION_PHASES", "GoalKind", "MAX_BODY_SPEED_M_S", "NavigationGoal",
-    "NavigationPhase", "NavigationState",
+    "NavigationPhase", "NavigationState", "CAMERA_PHASES", "CameraPhase", "CameraState",
 ]

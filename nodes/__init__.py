@@ -13,4 +13,5 @@ NODE_TYPES = {
     "player": "cambio.nodes.player:PlayerNode",
     "foxglove": "cambio.nodes.foxglove_bridge:FoxgloveBridgeNode",
     "viewer": "cambio.nodes.viewer:ViewerNode",
+    "camera": "cambio.nodes.camera:CameraNode",
 }

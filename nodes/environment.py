@@ -92,6 +92,8 @@ class EnvironmentNode(Node):
         Param("overview_look_at", list, [], "point the overview camera looks at [x, y, z] (m); "
               "[] = the scene file's"),
         Param("scene_rate_hz", float, 1.0, "rate of /env/scene (Hz)", min=0.01, live=False),
+        Param("real_cameras", str, "", "calibration file of real eye cameras: when set, the "
+              "camera node publishes the eye images and this node renders the overview only"),
     )
 
     def on_start(self) -> None:
@@ -233,6 +235,8 @@ class EnvironmentNode(Node):
                                              p["overview_fov_deg"] or None, position, target)
 
     def _wanted(self, camera: str) -> bool:
+        if camera in topics.EYES and self.params["real_cameras"]:
+            return False  # the real cameras' node owns the eye topics
         return (self.has_subscribers(topics.image_topic(camera))
                 or self.has_subscribers(topics.depth_topic(camera)))
 

@@ -30,7 +30,12 @@ Publishes:
   target (not a pair rendered before the eyes arrived), and at ``features_rate_hz`` in
   between.
 
-``vergence_source`` picks where a target's depth comes from:
+- ``/camera/state`` (CameraState, latest only): real cameras' health; their presence makes
+  ``vergence_source: auto`` use disparity.
+
+``vergence_source`` picks where a target's depth comes from: ``auto`` (the default) is
+``disparity`` when real cameras report on ``/camera/state`` and no eye depth image has arrived
+(a real camera has no Z-buffer), ``zbuffer`` otherwise; an explicit value always wins.
 
 - ``zbuffer`` (the thesis): from the depth image, in one step (:mod:`cambio.vision.target`).
   An object request resolves on the pixels that show the object in the object-identity image.
@@ -96,10 +101,12 @@ class PerceptionNode(Node):
     SUBSCRIBES = (*(Sub(topics.image_topic(cam), m.Image, Latest(1)) for cam in topics.CAMERAS),
                   *(Sub(topics.depth_topic(cam), m.Depth, Latest(1)) for cam in topics.CAMERAS),
                   Sub(topics.SCENE, m.Scene, Latest(1)), Sub(topics.GAZE_STATE, m.GazeState),
+                  Sub(topics.CAMERA_STATE, m.CameraState, Latest(1)),
                   Sub(topics.ATTENTION_REQUEST, m.AttentionRequest))
     PARAMS = (
-        Param("vergence_source", str, "zbuffer", "where a target's depth comes from",
-              choices=("zbuffer", "disparity")),
+        Param("vergence_source", str, "auto", "where a target's depth comes from (auto: "
+              "disparity with real cameras and no depth images, else zbuffer)",
+              choices=("auto", "zbuffer", "disparity")),
         Param("depth_max_age_s", float, 0.5, "oldest depth (or, for disparity, image) frame "
               "a request may use (s)", min=0.0),
         Param("features_rate_hz", float, 2.0, "rate of fovea + features between fixations "
@@ -131,6 +138,8 @@ class PerceptionNode(Node):
             self.subscribe(topics.depth_topic(cam), m.Depth,
                            lambda msg, c=cam: self.on_depth(c, msg), queue=Latest(1))
         self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
+        self.subscribe(topics.CAMERA_STATE, m.CameraState, self.resolver.on_camera_state,
+                       queue=Latest(1))
         self.subscribe(topics.GAZE_STATE, m.GazeState, self.on_gaze_state, queue=KeepAll())
         self.subscribe(topics.ATTENTION_REQUEST, m.AttentionRequest, self.on_request,
                        queue=KeepAll())

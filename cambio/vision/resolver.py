@@ -27,7 +27,9 @@ such frames within ``step_timeout_s`` ends the request. A new request preempts t
 progress (answered ``preempted``).
 
 ``params`` is a mapping read at each call (so a changed value takes effect at once) with the
-keys of the perception node's parameters: ``vergence_source`` (``zbuffer`` or ``disparity``),
+keys of the perception node's parameters: ``vergence_source`` (``zbuffer``, ``disparity`` or
+``auto``: disparity when real cameras report on ``/camera/state`` and no eye depth image has
+arrived, the Z-buffer otherwise; :meth:`Resolver.vergence_source`),
 ``depth_max_age_s``, ``features_rate_hz``, ``request_wait_s``, ``object_cameras``,
 ``disparity_initial_depth_m``, ``disparity_tolerance_px``, ``disparity_min_confidence``,
 ``disparity_max_steps``, ``step_timeout_s`` and ``step_fixation_tol_deg``.
@@ -129,6 +131,7 @@ class Resolver:
         self.images: dict[str, m.Image] = {}
         self.depths: dict[str, m.Depth] = {}
         self.scene: m.Scene | None = None
+        self.cameras: str | None = None  # the camera node's latest phase (None: no cameras)
         self.fixation: np.ndarray | None = None  # control's latest measured fixation (m)
         self.pending: Waiting | OrientStep | DisparityStep | None = None
         self._revision = 0  # the oldest world revision the current request accepts
@@ -144,6 +147,20 @@ class Resolver:
 
     def on_scene(self, msg: m.Scene) -> None:
         self.scene = msg
+
+    def on_camera_state(self, msg: m.CameraState) -> None:
+        """Real cameras are present (the camera node reports): with no depth images, the
+        ``auto`` vergence source is disparity."""
+        self.cameras = msg.phase
+
+    def vergence_source(self) -> str:
+        """``zbuffer`` or ``disparity``: the parameter, or for ``auto`` disparity when real
+        cameras report and no eye depth image has arrived (a real camera has no Z-buffer)."""
+        source = self.params["vergence_source"]
+        if source != "auto":
+            return source
+        real = self.cameras is not None and not any(e in self.depths for e in EYES)
+        return "disparity" if real else "zbuffer"
 
     def on_image(self, camera: str, msg: m.Image, now: float) -> list[Output]:
         self._begin(now)
@@ -226,7 +243,7 @@ class Resolver:
         req = waiting.request
         self.pending = None
         try:
-            if self.params["vergence_source"] == "disparity" and req.kind in ("pixel", "object"):
+            if self.vergence_source() == "disparity" and req.kind in ("pixel", "object"):
                 self._start_vergence(req)
             else:
                 resolved = self._resolve(req)

@@ -51,6 +51,8 @@ def sample(cls: type[m.Message]) -> m.Message:
         "cambio/Count": lambda: m.Count(value=1, text="x"),
         "cambio/BodyOdometry": lambda: m.BodyOdometry(x=1.0, y=-0.5, yaw=0.3, vx=0.2),
         "cambio/NavigationGoal": lambda: m.NavigationGoal(kind="point", point=[1.0, 2.0]),
+        "cambio/CameraState": lambda: m.CameraState(phase="streaming", pairs=3, rate_hz=30.0,
+                                                    sources=["0", "1"]),
         "cambio/NavigationState": lambda: m.NavigationState(phase="moving", goal=[1.0, 2.0],
                                                             path=[[0.0, 0.0], [1.0, 2.0]]),
     }

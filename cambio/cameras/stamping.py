@@ -1,0 +1,113 @@
+"""Giving each frame the eyes' poses at its capture time, and pairing left with right.
+
+:class:`JointBuffer` keeps the last ``span_s`` seconds of joint states (stamps in seconds on
+the graph's clock) and interpolates them linearly at a frame's capture time. :class:`Pairer`
+matches left and right frames whose capture times are within ``max_error_s``.
+"""
+
+from __future__ import annotations
+
+import bisect
+import collections
+import dataclasses
+from typing import Generic, TypeVar
+
+import numpy as np
+
+from cambio.kinematics import JOINT_NAMES
+
+T = TypeVar("T")
+
+
+class JointBuffer:
+    """Joint positions (rad, :data:`JOINT_NAMES` order) by stamp (s)."""
+
+    def __init__(self, span_s: float = 2.0):
+        if not span_s > 0:
+            raise ValueError(f"a joint buffer must span > 0 s, got {span_s}")
+        self.span_s = span_s
+        self._stamps: list[float] = []
+        self._positions: list[np.ndarray] = []
+
+    def add(self, stamp: float, names: list[str], positions: list[float]) -> str | None:
+        """Add a joint state; returns why it was refused (None when added). States must come
+        in stamp order; joints it does not name keep their previous value (0 at first)."""
+        if len(names) != len(positions):
+            return f"{len(names)} names but {len(positions)} positions"
+        if not np.isfinite(stamp) or not all(np.isfinite(p) for p in positions):
+            return "a stamp or position that is not finite"
+        if self._stamps and stamp < self._stamps[-1]:
+            return f"stamp {stamp:.6f} s is older than the previous one ({self._stamps[-1]:.6f} s)"
+        q = self._positions[-1].copy() if self._positions else np.zeros(len(JOINT_NAMES))
+        for name, value in zip(names, positions, strict=True):
+            if name in JOINT_NAMES:
+                q[JOINT_NAMES.index(name)] = float(value)
+        if self._stamps and stamp == self._stamps[-1]:
+            self._positions[-1] = q
+        else:
+            self._stamps.append(float(stamp))
+            self._positions.append(q)
+        while self._stamps and self._stamps[0] < stamp - self.span_s:
+            self._stamps.pop(0)
+            self._positions.pop(0)
+        return None
+
+    @property
+    def newest(self) -> float | None:
+        return self._stamps[-1] if self._stamps else None
+
+    def at(self, t: float) -> np.ndarray | str:
+        """The joints (rad) at time ``t`` (s), linearly interpolated between the states either
+        side; a reason (str) when the buffer does not cover ``t``."""
+        if not self._stamps:
+            return "no joint state received yet"
+        if t < self._stamps[0]:
+            return (f"the frame is older ({t:.3f} s) than the joint states kept "
+                    f"(from {self._stamps[0]:.3f} s)")
+        if t > self._stamps[-1]:
+            return (f"no joint state at or after the frame's capture time yet (newest "
+                    f"{t - self._stamps[-1]:.3f} s before it)")
+        i = bisect.bisect_left(self._stamps, t)
+        if self._stamps[i] == t or i == 0:
+            return self._positions[i].copy()
+        t0, t1 = self._stamps[i - 1], self._stamps[i]
+        w = (t - t0) / (t1 - t0)
+        return (1.0 - w) * self._positions[i - 1] + w * self._positions[i]
+
+
+@dataclasses.dataclass
+class Stamped(Generic[T]):
+    """An item (a frame) with its capture time (s)."""
+
+    stamp: float
+    item: T
+
+
+class Pairer(Generic[T]):
+    """Left/right frames matched by capture time: each pair's times differ by at most
+    ``max_error_s``; a frame that can no longer find a partner is dropped (counted)."""
+
+    def __init__(self, max_error_s: float, depth: int = 8):
+        if not max_error_s > 0:
+            raise ValueError(f"the pairing tolerance must be > 0 s, got {max_error_s}")
+        self.max_error_s = max_error_s
+        self.queues: dict[str, collections.deque[Stamped[T]]] = {
+            eye: collections.deque(maxlen=depth) for eye in ("left", "right")}
+        self.dropped = 0
+
+    def add(self, eye: str, frame: Stamped[T]) -> None:
+        self.queues[eye].append(frame)
+
+    def pop(self) -> tuple[Stamped[T], Stamped[T]] | None:
+        """The oldest matching pair (left, right), or None while none is complete."""
+        left, right = self.queues["left"], self.queues["right"]
+        while left and right:
+            a, b = left[0], right[0]
+            if abs(a.stamp - b.stamp) <= self.max_error_s:
+                left.popleft()
+                right.popleft()
+                return a, b
+            # the older of the two heads has no partner: its side's next frame is newer still
+            (left if a.stamp < b.stamp else right).popleft()
+            self.dropped += 1
+        return None

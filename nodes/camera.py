@@ -1,0 +1,234 @@
+"""The camera node: the head's two real cameras as the eyes' images.
+
+Opens two sources (:mod:`cambio.cameras.sources`: a V4L2 device, a video file, an image folder
+or any OpenCV source), each read in its own thread, and publishes what perception reads from
+the environment in simulation, so perception works unchanged.
+
+Subscribes:
+- ``/head/joint_states`` (JointState, keep all): the joints (rad) by stamp; kept for
+  ``joint_span_s`` and interpolated at each frame's capture time.
+
+Publishes:
+- ``/env/left/image``, ``/env/right/image`` (Image: H×W×3 uint8 RGB, undistorted with the
+  calibration), with the calibration's intrinsics and each camera's world pose at the frame's
+  capture time: world_T_eye(joints at that time) · eye_from_camera. The header's stamp is the
+  capture time: a live frame's arrival time minus ``latency_s``; a recorded frame's position in
+  its file or folder after ``start_time``. Left and right are paired by capture time (within
+  ``max_pair_error_s``); a pair waits up to ``joint_wait_s`` for the joint states to reach its
+  capture time, and is dropped otherwise.
+- ``/camera/state`` (CameraState): ``starting``, ``streaming``, ``waiting_joints`` or
+  ``fault`` with the reason; pairs, rate, pairing error (latest and largest); on each change
+  and once a second. A source that stops (unplugged, end of file, no frame for ``stall_s``)
+  is a ``fault``, logged as an error: no frame is published after it (perception's age limit
+  on frames then refuses requests, so control is never driven from stale frames); the node
+  keeps running and reporting.
+"""
+
+from __future__ import annotations
+
+import collections
+import queue
+import threading
+import time
+
+from cambio import messages as m
+from cambio.cameras.calibration import CalibrationError, load_calibration
+from cambio.cameras.rig import Rig
+from cambio.cameras.sources import Source, SourceError, open_source
+from cambio.kinematics import EYES, HeadDescription
+from cambio.messages import topics
+from cambio.runtime import KeepAll, Node, Param, Pub, Sub
+
+POLL_HZ = 200.0
+"""How often frames from the capture threads are paired and published (Hz)."""
+STATE_HZ = 1.0
+"""Rate of ``/camera/state`` between changes (Hz)."""
+
+
+class CameraNode(Node):
+    """Two capture sources as the eyes' images (see the module docstring)."""
+
+    TYPE = "camera"
+    PUBLISHES = (*(Pub(topics.image_topic(eye), m.Image) for eye in EYES),
+                 Pub(topics.CAMERA_STATE, m.CameraState))
+    SUBSCRIBES = (Sub(topics.JOINT_STATES, m.JointState, KeepAll()),)
+    PARAMS = (
+        Param("left", str, "0", "left camera's source: V4L2 index or /dev/videoN, video file, "
+              "image folder or OpenCV URL", live=False),
+        Param("right", str, "1", "right camera's source (as for left)", live=False),
+        Param("calibration", str, "", "stereo calibration file (cambio calibrate -o FILE)",
+              live=False),
+        Param("head", str, "", "head description file ('' = the default head)", live=False),
+        Param("latency_s", float, 0.0, "a live frame's exposure-to-arrival delay, subtracted "
+              "to give its capture time (s)", min=0.0, max=2.0),
+        Param("max_pair_error_s", float, 0.02, "largest capture-time difference of a "
+              "left/right pair (s)", min=1e-4, max=1.0),
+        Param("joint_wait_s", float, 0.25, "how long a pair waits for joint states to reach "
+              "its capture time (s)", min=0.0, max=5.0),
+        Param("joint_span_s", float, 2.0, "joint states kept for interpolation (s)", min=0.1,
+              max=60.0, live=False),
+        Param("stall_s", float, 1.0, "a live source without a frame this long is a fault (s)",
+              min=0.05),
+        Param("folder_rate_hz", float, 30.0, "playback rate of an image folder (Hz)", min=0.1,
+              live=False),
+        Param("start_time", float, 0.0, "graph time (s, Unix) at which recorded sources' "
+              "frame 0 plays; 0 = when they are opened", min=0.0, live=False),
+        Param("near", float, 0.05, "near clip plane in the published camera info (m)", min=1e-3),
+        Param("far", float, 30.0, "far clip plane in the published camera info (m)", min=0.1),
+    )
+
+    def on_start(self) -> None:
+        self._frames: queue.Queue = queue.Queue(maxsize=64)
+        self._stop_event = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._sources: dict[str, Source] = {}
+        self._published: collections.deque[float] = collections.deque(maxlen=512)
+        self._last_frame = {eye: time.time() for eye in EYES}
+        self._phase, self._reason, self._pairs = "starting", "", 0
+        self._rig: Rig | None = None
+        try:
+            self._open()
+        except (CalibrationError, SourceError, ValueError) as exc:
+            self.log.error("%s", exc)
+            self._release()
+            self.request_shutdown(2)
+            return
+        self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=KeepAll())
+        self.timer(POLL_HZ, self.poll)
+        self.timer(STATE_HZ, self.publish_state)
+        self.publish_state()
+
+    def _open(self) -> None:
+        p = self.params
+        if not p["calibration"]:
+            raise CalibrationError("camera: parameter 'calibration' is required (a file "
+                                   "written by cambio calibrate)")
+        calibration = load_calibration(p["calibration"])
+        try:
+            head = HeadDescription.load(p["head"]) if p["head"] else HeadDescription()
+        except ValueError as exc:
+            raise ValueError(f"head description {exc}") from None
+        if not p["near"] < p["far"]:
+            raise ValueError(f"camera: parameters near and far need near < far, got "
+                             f"{p['near']} and {p['far']} m")
+        self._rig = Rig(calibration, head, p["max_pair_error_s"], p["joint_wait_s"],
+                        p["joint_span_s"], p["near"], p["far"])
+        for eye in EYES:
+            cam = calibration.camera(eye)
+            self._sources[eye] = open_source(p[eye], cam.width, cam.height, p["folder_rate_hz"])
+        start = p["start_time"] or time.time()
+        for eye, source in self._sources.items():
+            thread = threading.Thread(target=self._capture, args=(eye, source, start),
+                                      name=f"capture-{eye}", daemon=True)
+            self._threads.append(thread)
+            thread.start()
+        self.log.info("cameras: left %r, right %r, calibration %s (baseline %.4f m)",
+                      p["left"], p["right"], p["calibration"], calibration.baseline)
+
+    # --- capture threads -------------------------------------------------------------------
+
+    def _capture(self, eye: str, source: Source, start: float) -> None:
+        """Read ``source`` until it ends or the node stops; frames (or the error) go to the
+        node's loop through a queue. Recorded frames are played at their position."""
+        while not self._stop_event.is_set():
+            try:
+                frame = source.read()
+            except SourceError as exc:
+                self._frames.put((eye, None, str(exc)))
+                return
+            if frame.position_s is None:
+                stamp = time.time() - self.params["latency_s"]
+            else:
+                stamp = start + frame.position_s
+                delay = stamp - time.time()
+                if delay > 0 and self._stop_event.wait(delay):
+                    return
+            try:
+                self._frames.put((eye, stamp, frame.image), timeout=1.0)
+            except queue.Full:  # the loop is stalled: drop the frame, keep the newest coming
+                continue
+
+    # --- the node's loop -------------------------------------------------------------------
+
+    def on_joints(self, msg: m.JointState) -> None:
+        problem = self._rig.add_joints(msg)
+        if problem:
+            self.log.warning("joint state ignored: %s", problem)
+
+    def poll(self) -> None:
+        """Pair and publish the frames captured since the last call."""
+        while True:
+            try:
+                eye, stamp, item = self._frames.get_nowait()
+            except queue.Empty:
+                break
+            if self._phase == "fault":
+                continue
+            if stamp is None:
+                self._fault(item)
+                continue
+            problem = self._rig.size_problem(eye, item)
+            if problem:
+                self._fault(problem)
+                continue
+            self._last_frame[eye] = time.time()
+            self._rig.add_frame(eye, stamp, item)
+        if self._phase == "fault":
+            return
+        self._check_stall()
+        if self._phase == "fault":
+            return
+        out = self._rig.poll(time.time())
+        for left, right in out.pairs:
+            self.publish(topics.image_topic("left"), left)
+            self.publish(topics.image_topic("right"), right)
+            self._pairs += 1
+            self._published.append(time.time())
+        if out.pairs:
+            self._set_phase("streaming", "")
+        elif out.problems:
+            self._set_phase("waiting_joints", out.problems[-1])
+
+    def _check_stall(self) -> None:
+        limit = self.params["stall_s"]
+        for eye, source in self._sources.items():
+            quiet = time.time() - self._last_frame[eye]
+            if source.live and quiet > limit:
+                self._fault(f"source {source.spec!r} ({eye}): no frame for {quiet:.2f} s "
+                            f"(limit stall_s = {limit:g} s)")
+                return
+
+    def _fault(self, reason: str) -> None:
+        self.log.error("camera fault: %s; no frames are published from now on", reason)
+        self._set_phase("fault", reason)
+
+    def _set_phase(self, phase: str, reason: str) -> None:
+        if (phase, reason) != (self._phase, self._reason):
+            changed = phase != self._phase
+            self._phase, self._reason = phase, reason
+            if changed:
+                self.publish_state()
+
+    def publish_state(self) -> None:
+        now = time.time()
+        rate = sum(1 for t in self._published if now - t <= 1.0)
+        rig = self._rig
+        self.publish(topics.CAMERA_STATE, m.CameraState(
+            phase=self._phase, reason=self._reason, pairs=self._pairs, rate_hz=float(rate),
+            pair_error_s=rig.pair_error_s if rig else 0.0,
+            max_pair_error_s=rig.max_pair_error_s if rig else 0.0,
+            latency_s=float(self.params["latency_s"]),
+            sources=[self.params["left"], self.params["right"]]))
+
+    def on_shutdown(self) -> None:
+        self._release()
+
+    def _release(self) -> None:
+        self._stop_event.set()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        for source in self._sources.values():
+            source.release()
+        self._sources = {}
+
+
