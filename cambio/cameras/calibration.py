@@ -44,6 +44,9 @@ from cambio.yamlfile import read_yaml
 
 MIN_VIEWS = 6
 """The fewest image pairs with the board found in both images that a calibration accepts."""
+OPENCV_OFFSET = 0.5
+"""cambio's image coordinates minus OpenCV's (pixels): cambio puts a pixel's centre at
+u + 0.5, OpenCV at u. Calibration results and undistortion maps convert with it."""
 DISTORTION_TERMS = 5
 """k1, k2, p1, p2, k3: OpenCV's default model."""
 
@@ -69,8 +72,16 @@ class Intrinsics:
 
     @property
     def matrix(self) -> np.ndarray:
-        """The 3×3 camera matrix K."""
+        """The 3×3 camera matrix K in cambio's image coordinates (pixel (u, v) has its centre
+        at (u + 0.5, v + 0.5), :class:`cambio.messages.CameraInfo`)."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def opencv_matrix(self) -> np.ndarray:
+        """K in OpenCV's image coordinates, where pixel (u, v) has its centre at (u, v): the
+        principal point half a pixel less than cambio's."""
+        return self.matrix - np.array([[0.0, 0.0, OPENCV_OFFSET], [0.0, 0.0, OPENCV_OFFSET],
+                                       [0.0, 0.0, 0.0]])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -348,7 +359,8 @@ def calibrate(views: Views, head: HeadDescription | None = None) -> StereoCalibr
     def intrinsics(eye: str, pose: np.ndarray) -> Intrinsics:
         k, d = mono[eye][1], mono[eye][2]
         return Intrinsics(views.size[0], views.size[1], float(k[0, 0]), float(k[1, 1]),
-                          float(k[0, 2]), float(k[1, 2]), tuple(float(x) for x in d), pose)
+                          float(k[0, 2]) + OPENCV_OFFSET, float(k[1, 2]) + OPENCV_OFFSET,
+                          tuple(float(x) for x in d), pose)
 
     return StereoCalibration(intrinsics("left", left_pose), intrinsics("right", right_pose),
                              right_from_left,

@@ -40,8 +40,9 @@ class Undistorter:
         self.cam = cam
         self.identity = not any(cam.distortion)
         if not self.identity:
+            k = cam.opencv_matrix
             self.maps = cv2.initUndistortRectifyMap(
-                cam.matrix, np.asarray(cam.distortion), None, cam.matrix,
+                k, np.asarray(cam.distortion), None, k,
                 (cam.width, cam.height), cv2.CV_16SC2)
 
     def __call__(self, image: np.ndarray) -> np.ndarray:

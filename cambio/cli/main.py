@@ -23,6 +23,7 @@ COMMANDS = (
     "cambio.cli.keys",
     "cambio.cli.bag",
     "cambio.cli.foxglove",
+    "cambio.cli.cameras",
 )
 
 
