@@ -1,0 +1,132 @@
+"""The camera node in a graph: two video files played as the eyes' cameras, posed by the joint
+states the test publishes, perception answering a pixel request by disparity on them, and a
+file that ends: the fault on /camera/state and in the log, no frame after it, perception
+refusing requests on the stale frames, and the graph still running."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from cambio import messages as m
+from cambio.messages import topics
+from cambio.runtime import GraphClient
+from tests.support import footage
+from tests.support.graph import HandGraph
+
+cv2 = pytest.importorskip("cv2")  # a dependency of cambio: present wherever it is installed
+
+FPS, FRAMES = 10.0, 20
+"""The files: 2 s each. Frame k is a flat grey of 10 + 10·k (left) and 15 + 10·k (right)."""
+LEAD_S = 4.0
+"""Time from launching the nodes to the files' frame 0 (``start_time``)."""
+DURATION = (FRAMES - 1) / FPS
+
+
+def _videos(folder) -> list[str]:
+    paths = []
+    for eye, offset in (("left", 10), ("right", 15)):
+        path = folder / f"{eye}.avi"
+        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), FPS,
+                                 (footage.WIDTH, footage.HEIGHT))
+        for k in range(FRAMES):
+            writer.write(np.full((footage.HEIGHT, footage.WIDTH, 3), offset + 10 * k, np.uint8))
+        writer.release()
+        paths.append(str(path))
+    return paths
+
+
+def _joints(t: float) -> m.JointState:
+    q = footage.trajectory(t - START[0], DURATION)
+    return m.JointState(header=m.Header(stamp=t), name=list(m.JOINT_NAMES),
+                        position=[float(x) for x in q], velocity=[0.0] * 5)
+
+
+START = [0.0]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """Everything the graph sent while the files played and for 2.5 s after their end."""
+    folder = tmp_path_factory.mktemp("camera")
+    left, right = _videos(folder)
+    calibration = folder / "stereo.yaml"
+    footage.calibration().save(calibration)
+    graph = HandGraph()
+    START[0] = time.time() + LEAD_S
+    camera = graph.run("camera", "camera", f"left:={left}", f"right:={right}",
+                       f"calibration:={calibration}", f"start_time:={START[0]}")
+    perception = graph.run("perception", "perception", "request_wait_s:=0.3",
+                           "features_rate_hz:=0")
+    got: dict[str, list] = {"left": [], "right": [], "state": [], "state_at": [], "log": [],
+                            "target": [], "gaze": []}
+    try:
+        with GraphClient(master=graph.master) as c:
+            for eye in ("left", "right"):
+                c.subscribe(topics.image_topic(eye), m.Image, got[eye].append)
+            c.subscribe(topics.CAMERA_STATE, m.CameraState,
+                        lambda s: (got["state"].append(s), got["state_at"].append(time.time())))
+            c.subscribe(topics.LOG, m.Log, got["log"].append)
+            c.subscribe(topics.GAZE_TARGET, m.GazeTarget, got["target"].append)
+            c.subscribe(topics.GAZE_STATE, m.GazeState, got["gaze"].append)
+            requests = {START[0] + 1.0: 1, START[0] + DURATION + 1.5: 2}
+            end = START[0] + DURATION + 2.5
+            next_joint = time.time()
+            while (now := time.time()) < end:
+                if now >= next_joint:
+                    c.publish(topics.JOINT_STATES, _joints(now))
+                    next_joint += 0.01
+                for at, rid in list(requests.items()):
+                    if now >= at:
+                        c.publish(topics.ATTENTION_REQUEST, m.AttentionRequest(
+                            kind="pixel", camera="left", pixel=[192.0, 144.0], request_id=rid))
+                        del requests[at]
+                c.spin_once(0.002)
+            got["alive"] = [camera.poll() is None, perception.poll() is None]
+    finally:
+        graph.close()
+    return got
+
+
+@pytest.mark.processes
+def test_frames_go_out_paired_in_order_with_the_poses_at_their_capture_time(run):
+    lefts, rights = run["left"], run["right"]
+    assert len(lefts) == len(rights) >= FRAMES - 1  # one may be lost to a slow subscriber start
+    for left, right in zip(lefts, rights, strict=True):
+        k = round((left.header.stamp - START[0]) * FPS)
+        assert left.header.stamp == pytest.approx(START[0] + k / FPS, abs=1e-6)
+        assert right.header.stamp == left.header.stamp
+        assert int(left.image[0, 0, 0]) == 10 + 10 * k and int(right.image[0, 0, 0]) == 15 + 10 * k
+        truth = footage.optical(footage.trajectory(k / FPS, DURATION))
+        for img in (left, right):
+            np.testing.assert_allclose(img.camera.pose_matrix(), truth[img.camera.name],
+                                       atol=2e-5)
+
+
+@pytest.mark.processes
+def test_perception_verges_by_disparity_on_the_cameras_frames(run):
+    """No depth images, cameras reporting: the pixel request becomes a disparity step."""
+    steps = [t for t in run["target"] if t.source == "disparity_step"]
+    assert steps and steps[0].request.request_id == 1
+
+
+@pytest.mark.processes
+def test_a_file_that_ends_is_a_fault_and_the_graph_keeps_running(run):
+    phases = [s.phase for s in run["state"]]
+    assert "streaming" in phases and phases[-1] == "fault"
+    first_fault = phases.index("fault")
+    assert all(p == "fault" for p in phases[first_fault:])
+    fault = run["state"][first_fault]
+    assert "end of the file after 20 frames" in fault.reason
+    assert fault.pairs == len(run["left"]) and fault.max_pair_error_s == 0.0
+    # still reporting after the fault (once a second), and no frame after it
+    assert run["state_at"][-1] - run["state_at"][first_fault] >= 1.0
+    assert all(img.header.stamp <= START[0] + DURATION + 1e-6 for img in run["left"])
+    assert any("camera fault" in rec.text and rec.level == "ERROR" for rec in run["log"])
+    # a request on the stale frames is refused, never sent to control
+    answer = [g for g in run["gaze"] if g.request_id == 2]
+    assert answer and answer[-1].phase == "invalid" and "s old" in answer[-1].reason
+    assert not any(t.request.request_id == 2 for t in run["target"])
+    assert run["alive"] == [True, True]
