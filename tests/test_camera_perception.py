@@ -1,0 +1,108 @@
+"""Perception's ``vergence_source: auto`` (the default): disparity vergence when real cameras
+report on /camera/state and there are no depth images, the Z-buffer otherwise; an explicit
+source always wins. On a simulated clock (:class:`cambio.vision.resolver.Resolver`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cambio import messages as m
+from cambio.camera import camera_info
+from cambio.kinematics import HeadDescription, eye_poses, optical_pose
+from cambio.nodes.perception import PerceptionNode
+from cambio.vision.resolver import Resolver
+
+T0 = 500.0
+PIXEL = [128.0, 100.0]
+
+
+def _resolver(**overrides) -> Resolver:
+    p = {prm.name: prm.default for prm in PerceptionNode.PARAMS}
+    p.update(features_rate_hz=0.0, **overrides)
+    return Resolver(p)
+
+
+def _frames(stamp: float) -> tuple[dict[str, m.Image], dict[str, m.Depth]]:
+    """Eye images and depth images (a wall 2 m ahead) at zero joints."""
+    images, depths = {}, {}
+    for eye, pose in eye_poses(HeadDescription(), np.zeros(5)).items():
+        cam = camera_info(eye, 256, 256, 60.0, optical_pose(pose))
+        images[eye] = m.Image(header=m.Header(stamp=stamp), camera=cam,
+                              image=np.zeros((256, 256, 3), np.uint8))
+        depths[eye] = m.Depth(header=m.Header(stamp=stamp), camera=cam,
+                              depth=np.full((256, 256), 2.0, np.float32))
+    return images, depths
+
+
+def _targets(outputs) -> list[m.GazeTarget]:
+    return [o for o in outputs if isinstance(o, m.GazeTarget)]
+
+
+def _request(r: Resolver, rid: int = 1) -> list:
+    return r.on_request(m.AttentionRequest(kind="pixel", camera="left", pixel=PIXEL,
+                                           request_id=rid), T0)
+
+
+def test_the_default_is_auto():
+    assert _resolver().params["vergence_source"] == "auto"
+
+
+def test_auto_without_cameras_reads_the_zbuffer():
+    r = _resolver()
+    images, depths = _frames(T0)
+    for eye in images:
+        r.on_image(eye, images[eye], T0)
+        r.on_depth(eye, depths[eye], T0)
+    (target,) = _targets(_request(r))
+    assert target.source == "zbuffer" and target.request_id == 1
+    assert r.vergence_source() == "zbuffer"
+
+
+def test_auto_with_cameras_and_no_depth_verges_by_disparity():
+    r = _resolver()
+    r.on_camera_state(m.CameraState(phase="streaming"))
+    images, _ = _frames(T0)
+    for eye, img in images.items():
+        r.on_image(eye, img, T0)
+    assert r.vergence_source() == "disparity"
+    (step,) = _targets(_request(r))
+    assert step.source == "disparity_step" and step.request_id == 0
+    # the first guess lies on the pixel's ray from the left camera
+    cam = images["left"].camera
+    pose = cam.pose_matrix()
+    q = pose[:3, :3].T @ (np.asarray(step.point) - pose[:3, 3])  # in the optical frame
+    assert q[2] > 0
+    assert [cam.fx * q[0] / q[2] + cam.cx, cam.fy * q[1] / q[2] + cam.cy] == pytest.approx(
+        PIXEL, abs=1e-6)
+
+
+def test_auto_with_cameras_uses_depth_images_where_there_are_some():
+    r = _resolver()
+    r.on_camera_state(m.CameraState(phase="streaming"))
+    images, depths = _frames(T0)
+    for eye in images:
+        r.on_image(eye, images[eye], T0)
+        r.on_depth(eye, depths[eye], T0)
+    (target,) = _targets(_request(r))
+    assert target.source == "zbuffer"
+
+
+@pytest.mark.parametrize("source, cameras, expected", [
+    ("zbuffer", True, "zbuffer"), ("disparity", False, "disparity_step")])
+def test_an_explicit_source_wins(source, cameras, expected):
+    r = _resolver(vergence_source=source, request_wait_s=0.0)
+    if cameras:
+        r.on_camera_state(m.CameraState(phase="streaming"))
+    images, depths = _frames(T0)
+    for eye in images:
+        r.on_image(eye, images[eye], T0)
+        if not cameras:
+            r.on_depth(eye, depths[eye], T0)
+    out = _request(r)
+    if expected == "zbuffer":  # cameras but no depth: the Z-buffer path has nothing to read
+        (state,) = [o for o in out if isinstance(o, m.GazeState)]
+        assert state.phase == "invalid" and "depth" in state.reason and not _targets(out)
+    else:
+        (step,) = _targets(out)
+        assert step.source == expected
