@@ -101,7 +101,8 @@ class PerceptionNode(Node):
     SUBSCRIBES = (*(Sub(topics.image_topic(cam), m.Image, Latest(1)) for cam in topics.CAMERAS),
                   *(Sub(topics.depth_topic(cam), m.Depth, Latest(1)) for cam in topics.CAMERAS),
                   Sub(topics.SCENE, m.Scene, Latest(1)), Sub(topics.GAZE_STATE, m.GazeState),
-                  Sub(topics.CAMERA_STATE, m.CameraState, Latest(1)),
+                  Sub(topics.CAMERA_STATE, m.CameraState, Latest(1),
+                      when="published by the camera node of a graph with real cameras"),
                   Sub(topics.ATTENTION_REQUEST, m.AttentionRequest))
     PARAMS = (
         Param("vergence_source", str, "auto", "where a target's depth comes from (auto: "
