@@ -27,6 +27,7 @@ Publishes:
 from __future__ import annotations
 
 import collections
+import contextlib
 import queue
 import threading
 import time
@@ -41,6 +42,10 @@ from cambio.runtime import KeepAll, Node, Param, Pub, Sub
 
 POLL_HZ = 200.0
 """How often frames from the capture threads are paired and published (Hz)."""
+QUEUE_FRAMES = 6
+"""Frames (both sources together) waiting for the loop at most; older ones are dropped."""
+STARTUP_GRACE_S = 5.0
+"""Time a live source has for its first frame, beyond ``stall_s`` (s)."""
 STATE_HZ = 1.0
 """Rate of ``/camera/state`` between changes (Hz)."""
 
@@ -78,12 +83,14 @@ class CameraNode(Node):
     )
 
     def on_start(self) -> None:
-        self._frames: queue.Queue = queue.Queue(maxsize=64)
+        self._frames: queue.Queue = queue.Queue(maxsize=QUEUE_FRAMES)
         self._stop_event = threading.Event()
         self._threads: list[threading.Thread] = []
         self._sources: dict[str, Source] = {}
+        self._ended: dict[str, str] = {}
         self._published: collections.deque[float] = collections.deque(maxlen=512)
-        self._last_frame = {eye: time.time() for eye in EYES}
+        # a live camera may take a few seconds to deliver its first frame
+        self._last_frame = {eye: time.time() + STARTUP_GRACE_S for eye in EYES}
         self._phase, self._reason, self._pairs = "starting", "", 0
         self._rig: Rig | None = None
         try:
@@ -134,7 +141,7 @@ class CameraNode(Node):
             try:
                 frame = source.read()
             except SourceError as exc:
-                self._frames.put((eye, None, str(exc)))
+                self._ended[eye] = str(exc)  # read by the loop: never dropped with the frames
                 return
             if frame.position_s is None:
                 stamp = time.time() - self.params["latency_s"]
@@ -143,10 +150,18 @@ class CameraNode(Node):
                 delay = stamp - time.time()
                 if delay > 0 and self._stop_event.wait(delay):
                     return
+            self._put((eye, stamp, frame.image))
+
+    def _put(self, item: tuple) -> None:
+        """Queue a frame for the loop; when the loop lags, the oldest frame queued is dropped
+        (a late frame is worth less than a new one)."""
+        while True:
             try:
-                self._frames.put((eye, stamp, frame.image), timeout=1.0)
-            except queue.Full:  # the loop is stalled: drop the frame, keep the newest coming
-                continue
+                self._frames.put_nowait(item)
+                return
+            except queue.Full:
+                with contextlib.suppress(queue.Empty):
+                    self._frames.get_nowait()
 
     # --- the node's loop -------------------------------------------------------------------
 
@@ -156,40 +171,44 @@ class CameraNode(Node):
             self.log.warning("joint state ignored: %s", problem)
 
     def poll(self) -> None:
-        """Pair and publish the frames captured since the last call."""
-        while True:
-            try:
-                eye, stamp, item = self._frames.get_nowait()
-            except queue.Empty:
-                break
-            if self._phase == "fault":
-                continue
-            if stamp is None:
-                self._fault(item)
-                continue
-            problem = self._rig.size_problem(eye, item)
+        """Pair and publish the frames captured since the last call; a source that ended is
+        a fault once the frames it delivered before are out."""
+        ended = dict(self._ended)  # before draining: every frame put before the end is queued
+        frames = self._drain()
+        if self._phase == "fault":
+            return
+        for eye, stamp, image in frames:
+            problem = self._rig.size_problem(eye, image)
             if problem:
                 self._fault(problem)
-                continue
+                return
             self._last_frame[eye] = time.time()
-            self._rig.add_frame(eye, stamp, item)
-        if self._phase == "fault":
-            return
-        self._check_stall()
-        if self._phase == "fault":
-            return
+            self._rig.add_frame(eye, stamp, image)
         out = self._rig.poll(time.time())
         for left, right in out.pairs:
             self.publish(topics.image_topic("left"), left)
             self.publish(topics.image_topic("right"), right)
             self._pairs += 1
             self._published.append(time.time())
-        if out.pairs:
+        if ended:
+            self._fault(next(iter(ended.values())))
+        elif out.pairs:
             self._set_phase("streaming", "")
         elif out.problems:
             self._set_phase("waiting_joints", out.problems[-1])
+        self._check_stall()
+
+    def _drain(self) -> list[tuple]:
+        frames = []
+        while True:
+            try:
+                frames.append(self._frames.get_nowait())
+            except queue.Empty:
+                return frames
 
     def _check_stall(self) -> None:
+        if self._phase == "fault":
+            return
         limit = self.params["stall_s"]
         for eye, source in self._sources.items():
             quiet = time.time() - self._last_frame[eye]

@@ -156,6 +156,22 @@ def test_pairer_matches_by_capture_time_and_drops_frames_without_a_partner():
         Pairer(0.0)
 
 
+def test_a_frame_lost_on_one_side_does_not_shift_the_pairing():
+    """60 Hz sources with a 20 ms tolerance: one frame period is within it, yet each frame
+    pairs with the one taken at its time."""
+    p: Pairer[str] = Pairer(max_error_s=0.02)
+    period = 1 / 60
+    for k in range(5):
+        p.add("left", Stamped(k * period, f"L{k}"))
+        if k != 1:  # the right camera's frame 1 is lost
+            p.add("right", Stamped(k * period + 0.001, f"R{k}"))
+    pairs = []
+    while (pair := p.pop()) is not None:
+        pairs.append((pair[0].item, pair[1].item))
+    assert pairs == [("L0", "R0"), ("L2", "R2"), ("L3", "R3"), ("L4", "R4")]
+    assert p.dropped == 1
+
+
 def test_a_pair_waits_for_the_joint_states_then_is_dropped_with_the_reason():
     rig = Rig(footage.calibration(), max_pair_error_s=0.01, joint_wait_s=0.1)
     image = np.zeros((footage.HEIGHT, footage.WIDTH, 3), np.uint8)

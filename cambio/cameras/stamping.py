@@ -99,15 +99,23 @@ class Pairer(Generic[T]):
         self.queues[eye].append(frame)
 
     def pop(self) -> tuple[Stamped[T], Stamped[T]] | None:
-        """The oldest matching pair (left, right), or None while none is complete."""
+        """The oldest matching pair (left, right), or None while none is complete. A frame
+        pairs with the other side's frame nearest in time: a head frame whose partner is
+        nearer to the other side's next frame is dropped (a frame lost on one side does not
+        shift the pairing by one)."""
         left, right = self.queues["left"], self.queues["right"]
         while left and right:
             a, b = left[0], right[0]
-            if abs(a.stamp - b.stamp) <= self.max_error_s:
+            if abs(a.stamp - b.stamp) > self.max_error_s:
+                # the older head has no partner: the other side's frames are newer still
+                (left if a.stamp < b.stamp else right).popleft()
+            elif len(right) > 1 and abs(right[1].stamp - a.stamp) < abs(b.stamp - a.stamp):
+                right.popleft()
+            elif len(left) > 1 and abs(left[1].stamp - b.stamp) < abs(a.stamp - b.stamp):
+                left.popleft()
+            else:
                 left.popleft()
                 right.popleft()
                 return a, b
-            # the older of the two heads has no partner: its side's next frame is newer still
-            (left if a.stamp < b.stamp else right).popleft()
             self.dropped += 1
         return None
