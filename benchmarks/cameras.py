@@ -9,7 +9,8 @@ vergence on real-style footage.
    process. Per frame: capture-to-publish latency, from the frame's capture time (its stamp)
    to this process receiving it (reading, queueing, pairing, posing, undistortion, encoding,
    transport, decoding); median and p99. The rate of pairs received against the sources'
-   rate, frames lost, and the largest pairing error the node reported.
+   rate, frames lost, the largest pairing error the node reported, and the node's CPU time per
+   pair (decoding both files included: what a machine's load does not change much).
 2. Disparity vergence on real-style footage: a textured sphere (ray-cast) at several
    distances straight along the left camera's central ray; each frame as a real camera gives
    it: 640×480, fx = 560, barrel distortion (k1 = −0.2, k2 = 0.05), sensor noise (σ = 2 grey
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import sys
 import tempfile
 import time
@@ -107,6 +109,7 @@ def node_run(rate: float, seconds: float, folder: Path) -> dict[str, float]:
                         position=[0.0] * 5, velocity=[0.0] * 5))
                     next_joint += 0.01
                 c.spin_once(0.001)
+            cpu_s = _cpu_seconds(graph.procs["camera"].pid)
     finally:
         graph.close()
     frames = int(rate * seconds)
@@ -114,7 +117,14 @@ def node_run(rate: float, seconds: float, folder: Path) -> dict[str, float]:
     return {"rate": rate, "frames": frames, "pairs": min(received.values()),
             "lost": 2 * frames - sum(received.values()), "p50_ms": 1e3 * p50,
             "p99_ms": 1e3 * p99, "pair_rate": min(received.values()) / seconds,
-            "max_pair_error_ms": 1e3 * max((s.max_pair_error_s for s in states), default=0.0)}
+            "max_pair_error_ms": 1e3 * max((s.max_pair_error_s for s in states), default=0.0),
+            "cpu_ms_per_pair": 1e3 * cpu_s / max(min(received.values()), 1)}
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time (s) the process has used (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 # --- 2. disparity on real-style footage -----------------------------------------------------
@@ -216,7 +226,8 @@ def main() -> None:
         print(f"camera node, two {W}×{H} sources (lossless files played in real time), "
               "undistortion on, capture-to-publish latency to another process")
         header = (f"{'rate Hz':>7} | {'pairs':>5} {'of':>4} {'lost':>4} | {'pair rate':>9} | "
-                  f"{'latency p50 ms':>14} {'p99':>6} | {'max pair err ms':>15}")
+                  f"{'latency p50 ms':>14} {'p99':>6} | {'max pair err ms':>15} | "
+                  f"{'node CPU ms/pair':>16}")
         print(header)
         print("-" * len(header))
         with tempfile.TemporaryDirectory() as tmp:
@@ -224,7 +235,7 @@ def main() -> None:
                 r = node_run(rate, args.seconds, Path(tmp))
                 print(f"{r['rate']:7.0f} | {r['pairs']:5d} {r['frames']:4d} {r['lost']:4d} | "
                       f"{r['pair_rate']:9.1f} | {r['p50_ms']:14.2f} {r['p99_ms']:6.2f} | "
-                      f"{r['max_pair_error_ms']:15.2f}")
+                      f"{r['max_pair_error_ms']:15.2f} | {r['cpu_ms_per_pair']:16.1f}")
         print()
     maps = _distort_maps(calibration().left)
     print(f"disparity vergence on real-style footage ({W}×{H}, fx {F:g}, k1 {DISTORTION[0]}, "

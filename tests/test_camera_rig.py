@@ -157,19 +157,19 @@ def test_pairer_matches_by_capture_time_and_drops_frames_without_a_partner():
 
 
 def test_a_frame_lost_on_one_side_does_not_shift_the_pairing():
-    """60 Hz sources with a 20 ms tolerance: one frame period is within it, yet each frame
-    pairs with the one taken at its time."""
+    """60 Hz sources with a 20 ms tolerance, more than a frame period: frames arriving in
+    time order, each still pairs with the one taken at its time, not the next one."""
     p: Pairer[str] = Pairer(max_error_s=0.02)
     period = 1 / 60
-    for k in range(5):
-        p.add("left", Stamped(k * period, f"L{k}"))
-        if k != 1:  # the right camera's frame 1 is lost
-            p.add("right", Stamped(k * period + 0.001, f"R{k}"))
     pairs = []
-    while (pair := p.pop()) is not None:
-        pairs.append((pair[0].item, pair[1].item))
-    assert pairs == [("L0", "R0"), ("L2", "R2"), ("L3", "R3"), ("L4", "R4")]
-    assert p.dropped == 1
+    for k in range(6):  # the left camera's frame 1 and the right one's frame 4 are lost
+        for eye, lost, offset in (("left", 1, 0.0), ("right", 4, 0.001)):
+            if k != lost:
+                p.add(eye, Stamped(k * period + offset, f"{eye[0].upper()}{k}"))
+            while (pair := p.pop()) is not None:
+                pairs.append((pair[0].item, pair[1].item))
+    assert pairs == [("L0", "R0"), ("L2", "R2"), ("L3", "R3"), ("L5", "R5")]
+    assert p.dropped == 2
 
 
 def test_a_pair_waits_for_the_joint_states_then_is_dropped_with_the_reason():

@@ -84,8 +84,14 @@ class Stamped(Generic[T]):
 
 
 class Pairer(Generic[T]):
-    """Left/right frames matched by capture time: each pair's times differ by at most
-    ``max_error_s``; a frame that can no longer find a partner is dropped (counted)."""
+    """Left/right frames matched by capture time: each frame with the other side's nearest
+    one, their times at most ``max_error_s`` apart; a frame that can no longer find a partner
+    is dropped (counted in ``dropped``).
+
+    A pair is certain when its frames are less than half a frame period apart (each side's
+    period: the shortest interval between its recent frames): no other frame can be nearer.
+    A pair farther apart (within ``max_error_s``) waits for the next frame of each side, which
+    may be nearer; so a frame lost on one side never shifts the pairing by one."""
 
     def __init__(self, max_error_s: float, depth: int = 8):
         if not max_error_s > 0:
@@ -93,26 +99,39 @@ class Pairer(Generic[T]):
         self.max_error_s = max_error_s
         self.queues: dict[str, collections.deque[Stamped[T]]] = {
             eye: collections.deque(maxlen=depth) for eye in ("left", "right")}
+        self._intervals: dict[str, collections.deque[float]] = {
+            eye: collections.deque(maxlen=depth) for eye in ("left", "right")}
+        self._last: dict[str, float] = {}
         self.dropped = 0
 
     def add(self, eye: str, frame: Stamped[T]) -> None:
+        if eye in self._last and frame.stamp > self._last[eye]:
+            self._intervals[eye].append(frame.stamp - self._last[eye])
+        self._last[eye] = frame.stamp
         self.queues[eye].append(frame)
 
+    def period(self) -> float | None:
+        """The shorter of the two sides' frame periods (s); None until both are known."""
+        if not all(self._intervals.values()):
+            return None
+        return min(min(i) for i in self._intervals.values())
+
     def pop(self) -> tuple[Stamped[T], Stamped[T]] | None:
-        """The oldest matching pair (left, right), or None while none is complete. A frame
-        pairs with the other side's frame nearest in time: a head frame whose partner is
-        nearer to the other side's next frame is dropped (a frame lost on one side does not
-        shift the pairing by one)."""
+        """The oldest pair (left, right), or None while none is complete or certain."""
         left, right = self.queues["left"], self.queues["right"]
         while left and right:
             a, b = left[0], right[0]
-            if abs(a.stamp - b.stamp) > self.max_error_s:
+            gap = abs(a.stamp - b.stamp)
+            if gap > self.max_error_s:
                 # the older head has no partner: the other side's frames are newer still
                 (left if a.stamp < b.stamp else right).popleft()
-            elif len(right) > 1 and abs(right[1].stamp - a.stamp) < abs(b.stamp - a.stamp):
+            elif len(right) > 1 and abs(right[1].stamp - a.stamp) < gap:
                 right.popleft()
-            elif len(left) > 1 and abs(left[1].stamp - b.stamp) < abs(a.stamp - b.stamp):
+            elif len(left) > 1 and abs(left[1].stamp - b.stamp) < gap:
                 left.popleft()
+            elif (period := self.period()) is not None and gap > period / 2 \
+                    and (len(left) == 1 or len(right) == 1):
+                return None  # a nearer partner may still come
             else:
                 left.popleft()
                 right.popleft()
