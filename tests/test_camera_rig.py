@@ -225,3 +225,37 @@ def test_undistortion_undoes_the_lens_model():
         assert np.linalg.norm(centroid - [u, v]) < 0.25, (u, v, centroid)
     same = Intrinsics(320, 240, 300.0, 300.0, 160.0, 120.0)
     assert Undistorter(same)(image) is image
+
+
+def test_an_image_folder_plays_in_sorted_order_then_ends(tmp_path):
+    import cv2
+
+    for k in (2, 0, 1):
+        cv2.imwrite(str(tmp_path / f"frame_{k:02d}.png"), np.full((4, 6, 3), 40 * k, np.uint8))
+    (tmp_path / "notes.txt").write_text("not an image")
+    source = open_source(str(tmp_path), folder_fps=20.0)
+    frames = [source.read() for _ in range(3)]
+    assert [int(f.image[0, 0, 0]) for f in frames] == [0, 40, 80]
+    assert [f.position_s for f in frames] == [0.0, 0.05, 0.1]
+    assert frames[0].image.shape == (4, 6, 3) and not source.live
+    with pytest.raises(SourceError, match="end of the folder after 3 images"):
+        source.read()
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("", "a device index, a path or a URL"),
+    ("/no/such/file.avi", "OpenCV cannot open it"),
+    ("/dev/video99", "no such V4L2 device or busy"),
+])
+def test_a_source_that_does_not_open_says_why(spec, message):
+    with pytest.raises(SourceError, match=message):
+        open_source(spec)
+
+
+def test_a_folder_without_images_or_with_a_broken_one_is_refused(tmp_path):
+    with pytest.raises(SourceError, match="a folder without images"):
+        open_source(str(tmp_path))
+    (tmp_path / "a.png").write_bytes(b"not a png")
+    source = open_source(str(tmp_path))
+    with pytest.raises(SourceError, match="a.png is not a readable image"):
+        source.read()
