@@ -373,15 +373,15 @@ def calibrate_folder(folder: str | Path, board: tuple[int, int], square: float,
     """:func:`calibrate` from the image pairs of ``folder`` (:func:`image_pairs`)."""
     import cv2
 
+    def read(path: Path) -> np.ndarray:
+        image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            raise CalibrationError(f"{path}: not a readable image")
+        return image
+
     pairs, names = [], []
     for left, right in image_pairs(folder):
-        images = []
-        for path in (left, right):
-            image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-            if image is None:
-                raise CalibrationError(f"{path}: not a readable image")
-            images.append(image)
-        pairs.append(tuple(images))
+        pairs.append((read(left), read(right)))
         names.append(left.name[len("left_"):])
     views = collect_views(pairs, board, square, names)
     return calibrate(views, head), views
