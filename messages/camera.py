@@ -43,7 +43,9 @@ class CameraState(Message):
     """The stereo cameras' state, sent on each change and once a second.
 
     ``pairs``: left/right pairs published so far; ``rate_hz``: pairs per second over the last
-    second; ``pair_error_s``: the latest pair's capture-time difference |t_left − t_right|
+    second; ``dropped``: frames dropped so far (no partner within the pairing tolerance, no
+    joint state for their capture time, or the node's loop lagging behind the cameras);
+    ``pair_error_s``: the latest pair's capture-time difference |t_left − t_right|
     (and ``max_pair_error_s`` the largest so far); ``latency_s``: the configured delay between
     a frame's exposure and its arrival, subtracted from the arrival time to give the capture
     time at which the joint states are interpolated; ``sources``: the two sources as given."""
@@ -53,6 +55,7 @@ class CameraState(Message):
     phase: str = CameraPhase.STARTING.value
     reason: str = ""
     pairs: int = 0
+    dropped: int = 0
     rate_hz: float = 0.0
     pair_error_s: float = 0.0
     max_pair_error_s: float = 0.0
@@ -66,6 +69,6 @@ class CameraState(Message):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 return f"field {name!r}: expected a finite number >= 0, got {value!r}"
-        if self.pairs < 0:
-            return f"field 'pairs': expected >= 0, got {self.pairs}"
+        if self.pairs < 0 or self.dropped < 0:
+            return f"fields 'pairs', 'dropped': expected >= 0, got {self.pairs}, {self.dropped}"
         return None

@@ -88,6 +88,9 @@ class CameraNode(Node):
         self._threads: list[threading.Thread] = []
         self._sources: dict[str, Source] = {}
         self._ended: dict[str, str] = {}
+        self._lagged = 0  # frames dropped because the loop lagged (capture threads count)
+        self._dropped_pairs = 0  # pairs the rig dropped (no joint state for them)
+        self._warned: set[str] = set()
         self._published: collections.deque[float] = collections.deque(maxlen=512)
         # a live camera may take a few seconds to deliver its first frame
         self._last_frame = {eye: time.time() + STARTUP_GRACE_S for eye in EYES}
@@ -162,13 +165,17 @@ class CameraNode(Node):
             except queue.Full:
                 with contextlib.suppress(queue.Empty):
                     self._frames.get_nowait()
+                    self._lagged += 1
 
     # --- the node's loop -------------------------------------------------------------------
 
     def on_joints(self, msg: m.JointState) -> None:
         problem = self._rig.add_joints(msg)
-        if problem:
-            self.log.warning("joint state ignored: %s", problem)
+        kind = (problem or "").split(" ")[0]
+        if problem and kind not in self._warned:  # once per kind: states come at 100 Hz
+            self._warned.add(kind)
+            self.log.warning("joint state ignored: %s (further ones like it are not logged)",
+                             problem)
 
     def poll(self) -> None:
         """Pair and publish the frames captured since the last call; a source that ended is
@@ -185,6 +192,7 @@ class CameraNode(Node):
             self._last_frame[eye] = time.time()
             self._rig.add_frame(eye, stamp, image)
         out = self._rig.poll(time.time())
+        self._dropped_pairs += len(out.problems)
         for left, right in out.pairs:
             self.publish(topics.image_topic("left"), left)
             self.publish(topics.image_topic("right"), right)
@@ -233,7 +241,9 @@ class CameraNode(Node):
         rate = sum(1 for t in self._published if now - t <= 1.0)
         rig = self._rig
         self.publish(topics.CAMERA_STATE, m.CameraState(
-            phase=self._phase, reason=self._reason, pairs=self._pairs, rate_hz=float(rate),
+            phase=self._phase, reason=self._reason, pairs=self._pairs,
+            dropped=self._lagged + 2 * self._dropped_pairs + (rig.pairer.dropped if rig else 0),
+            rate_hz=float(rate),
             pair_error_s=rig.pair_error_s if rig else 0.0,
             max_pair_error_s=rig.max_pair_error_s if rig else 0.0,
             latency_s=float(self.params["latency_s"]),

@@ -159,9 +159,13 @@ def from_dict(data: Any, source: str = "calibration") -> StereoCalibration:
         raise CalibrationError(f"{source}: right_from_left.translation is zero: the two "
                                "cameras cannot be at the same place")
     errors = data.get("reprojection_error_px") or {}
+    if not isinstance(errors, Mapping):
+        raise CalibrationError(f"{source}: reprojection_error_px: expected a mapping, got "
+                               f"{errors!r}")
+    views = _number(data.get("views", 0), f"{source}: views")
     return StereoCalibration(cams["left"], cams["right"], pose,
-                             {str(k): float(v) for k, v in dict(errors).items()},
-                             int(data.get("views") or 0))
+                             {str(k): _number(v, f"{source}: reprojection_error_px.{k}")
+                              for k, v in errors.items()}, int(views))
 
 
 def _read_intrinsics(data: Any, where: str) -> Intrinsics:

@@ -10,6 +10,7 @@ a frame's capture time is known exactly. Frames come out RGB, H×W×3 uint8.
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 import math
 import re
@@ -35,7 +36,7 @@ class Frame:
     position_s: float | None
 
 
-class Source:
+class Source(abc.ABC):
     """An open source. :meth:`read` blocks until the next frame (a live camera's exposure;
     a recorded source returns at once) and raises :class:`SourceError` when there is none
     (unplugged, end of file)."""
@@ -43,11 +44,13 @@ class Source:
     def __init__(self, spec: str, live: bool, fps: float):
         self.spec, self.live, self.fps = spec, live, fps
 
+    @abc.abstractmethod
     def read(self) -> Frame:
-        raise NotImplementedError
+        """The next frame."""
 
+    @abc.abstractmethod
     def release(self) -> None:
-        """Close the source (idempotent)."""
+        """Close the source (idempotent); a read after it ends the source."""
 
 
 class CaptureSource(Source):
@@ -120,6 +123,9 @@ class FolderSource(Source):
         position = self._index / self.fps
         self._index += 1
         return Frame(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), position)
+
+    def release(self) -> None:
+        self._index = len(self.files)
 
 
 def _device(spec: str) -> int | str | None:
