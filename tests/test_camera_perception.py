@@ -106,3 +106,22 @@ def test_an_explicit_source_wins(source, cameras, expected):
     else:
         (step,) = _targets(out)
         assert step.source == expected
+
+
+def test_launching_the_dynamixel_head_with_cameras_brings_up_the_camera_node():
+    """``cambio launch dynamixel cameras:=FILE``: servos (control on the dynamixel backend)
+    and the camera node together, the environment rendering the overview only; without
+    ``cameras``, no camera node."""
+    from cambio.launcher.description import load_launch
+
+    graph = load_launch("dynamixel", {"cameras": "stereo.yaml", "left_camera": "/dev/video0",
+                                      "right_camera": "/dev/video2", "camera_latency_s": "0.04"})
+    nodes = {n.name: n for n in graph.nodes}
+    assert nodes["control"].parameters["backend"] == "dynamixel"
+    assert dict(nodes["camera"].parameters) == {
+        "calibration": "stereo.yaml", "left": "/dev/video0", "right": "/dev/video2",
+        "head": "", "latency_s": 0.04}
+    assert nodes["environment"].parameters["real_cameras"] == "stereo.yaml"
+    assert nodes["perception"].parameters["vergence_source"] == "auto"
+    plain = {n.name: n for n in load_launch("dynamixel", {}).nodes}
+    assert "camera" not in plain and plain["environment"].parameters["real_cameras"] == ""
