@@ -135,6 +135,20 @@ class CameraNode(Node):
         self.log.info("cameras: left %r, right %r, calibration %s (baseline %.4f m)",
                       p["left"], p["right"], p["calibration"], calibration.baseline)
 
+    def on_param_changed(self, name: str, value: object) -> None:
+        p, rig = self.params, self._rig
+        if rig is None:
+            return
+        if name in ("near", "far"):
+            if not p["near"] < p["far"]:
+                raise ValueError(f"near and far need near < far, got {p['near']} and "
+                                 f"{p['far']} m")
+            rig.near, rig.far = p["near"], p["far"]
+        elif name == "max_pair_error_s":
+            rig.pairer.max_error_s = p["max_pair_error_s"]
+        elif name == "joint_wait_s":
+            rig.joint_wait_s = p["joint_wait_s"]
+
     # --- capture threads -------------------------------------------------------------------
 
     def _capture(self, eye: str, source: Source, start: float) -> None:
