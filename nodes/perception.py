@@ -9,6 +9,8 @@ Subscribes:
   world revision.
 - ``/gaze/state`` (GazeState, keep all): control's progress; a ``motion_done`` event (or a
   change to ``fixated``) is a fixation, after which the next pair of eye images is analysed.
+- ``/camera/state`` (CameraState, latest only): real cameras' health (the camera node); their
+  presence makes ``vergence_source: auto`` use disparity.
 
 Publishes:
 - ``/gaze/target`` (GazeTarget): the world point (m) a request resolves to, with the name of
@@ -29,9 +31,6 @@ Publishes:
   pair after each fixation whose optical axes pass within ``step_fixation_tol_deg`` of its
   target (not a pair rendered before the eyes arrived), and at ``features_rate_hz`` in
   between.
-
-- ``/camera/state`` (CameraState, latest only): real cameras' health; their presence makes
-  ``vergence_source: auto`` use disparity.
 
 ``vergence_source`` picks where a target's depth comes from: ``auto`` (the default) is
 ``disparity`` when real cameras report on ``/camera/state`` and no eye depth image has arrived
