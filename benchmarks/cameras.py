@@ -10,7 +10,7 @@ vergence on real-style footage.
    to this process receiving it (reading, queueing, pairing, posing, undistortion, encoding,
    transport, decoding); median and p99. The rate of pairs received against the sources'
    rate, frames lost, the largest pairing error the node reported, and the node's CPU time per
-   pair (decoding both files included: what a machine's load does not change much).
+   pair while streaming (both frames' decoding included; frames it had to drop cost it too).
 2. Disparity vergence on real-style footage: a textured sphere (ray-cast) at several
    distances straight along the left camera's central ray; each frame as a real camera gives
    it: 640×480, fx = 560, barrel distortion (k1 = −0.2, k2 = 0.05), sensor noise (σ = 2 grey
@@ -92,11 +92,15 @@ def node_run(rate: float, seconds: float, folder: Path) -> dict[str, float]:
     graph.run("camera", "camera", f"left:={left}", f"right:={right}", f"calibration:={cal}",
               f"start_time:={start}")
     latency, received, states = [], {"left": 0, "right": 0}, []
+    cpu: list[tuple[int, float]] = []  # (pairs received, the node's CPU seconds) at each pair
+    pid = graph.procs["camera"].pid
     try:
         with GraphClient(master=graph.master) as c:
             def on_image(msg: m.Image) -> None:
                 latency.append(time.time() - msg.header.stamp)
                 received[msg.camera.name] += 1
+                if msg.camera.name == "right":
+                    cpu.append((received["right"], _cpu_seconds(pid)))
 
             for eye in ("left", "right"):
                 c.subscribe(topics.image_topic(eye), m.Image, on_image)
@@ -109,7 +113,6 @@ def node_run(rate: float, seconds: float, folder: Path) -> dict[str, float]:
                         position=[0.0] * 5, velocity=[0.0] * 5))
                     next_joint += 0.01
                 c.spin_once(0.001)
-            cpu_s = _cpu_seconds(graph.procs["camera"].pid)
     finally:
         graph.close()
     frames = int(rate * seconds)
@@ -118,13 +121,42 @@ def node_run(rate: float, seconds: float, folder: Path) -> dict[str, float]:
             "lost": 2 * frames - sum(received.values()), "p50_ms": 1e3 * p50,
             "p99_ms": 1e3 * p99, "pair_rate": min(received.values()) / seconds,
             "max_pair_error_ms": 1e3 * max((s.max_pair_error_s for s in states), default=0.0),
-            "cpu_ms_per_pair": 1e3 * cpu_s / max(min(received.values()), 1)}
+            "cpu_ms_per_pair": (1e3 * (cpu[-1][1] - cpu[0][1]) / (cpu[-1][0] - cpu[0][0])
+                                if len(cpu) > 1 else math.nan)}
 
 
 def _cpu_seconds(pid: int) -> float:
     """User + system CPU time (s) the process has used (Linux /proc)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def stage_costs(folder: Path, frames: int = 60) -> dict[str, float]:
+    """CPU time (ms, median) of each stage one frame goes through in the camera node."""
+    from cambio.cameras.rig import Undistorter
+    from cambio.messages.wire import encode
+
+    path = write_videos(folder, 30.0, frames / 30.0)[0]
+    cap = cv2.VideoCapture(path)
+    undistort = Undistorter(calibration().left)
+    rig = Rig(calibration(), HEAD, joint_wait_s=0.0)
+    costs: dict[str, list[float]] = {"decode": [], "to RGB": [], "undistort": [], "encode": []}
+    for k in range(frames):
+        t0 = time.process_time()
+        ok, bgr = cap.read()
+        t1 = time.process_time()
+        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        t2 = time.process_time()
+        undistort(rgb)
+        t3 = time.process_time()
+        left, _ = rig_pair(rig, np.zeros(5), rgb, rgb, float(k + 1))
+        t4 = time.process_time()
+        encode("/env/left/image", left)
+        t5 = time.process_time()
+        for name, dt in zip(costs, (t1 - t0, t2 - t1, t3 - t2, t5 - t4), strict=True):
+            costs[name].append(1e3 * dt)
+    cap.release()
+    return {name: float(np.median(v)) for name, v in costs.items()}
 
 
 # --- 2. disparity on real-style footage -----------------------------------------------------
@@ -236,6 +268,9 @@ def main() -> None:
                 print(f"{r['rate']:7.0f} | {r['pairs']:5d} {r['frames']:4d} {r['lost']:4d} | "
                       f"{r['pair_rate']:9.1f} | {r['p50_ms']:14.2f} {r['p99_ms']:6.2f} | "
                       f"{r['max_pair_error_ms']:15.2f} | {r['cpu_ms_per_pair']:16.1f}")
+            stages = stage_costs(Path(tmp))
+        print("per frame, CPU ms (median): " + ", ".join(f"{k} {v:.2f}" for k, v in
+                                                         stages.items()))
         print()
     maps = _distort_maps(calibration().left)
     print(f"disparity vergence on real-style footage ({W}×{H}, fx {F:g}, k1 {DISTORTION[0]}, "

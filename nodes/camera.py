@@ -40,7 +40,7 @@ from cambio.kinematics import EYES, HeadDescription
 from cambio.messages import topics
 from cambio.runtime import KeepAll, Node, Param, Pub, Sub
 
-POLL_HZ = 200.0
+POLL_HZ = 100.0
 """How often frames from the capture threads are paired and published (Hz)."""
 QUEUE_FRAMES = 6
 """Frames (both sources together) waiting for the loop at most; older ones are dropped."""
@@ -167,7 +167,12 @@ class CameraNode(Node):
                 delay = stamp - time.time()
                 if delay > 0 and self._stop_event.wait(delay):
                     return
-            self._put((eye, stamp, frame.image))
+            problem = self._rig.size_problem(eye, frame.image)
+            if problem:
+                self._ended[eye] = problem
+                return
+            # undistorted here, in parallel with the other camera's thread and the loop
+            self._put((eye, stamp, self._rig.undistort[eye](frame.image)))
 
     def _put(self, item: tuple) -> None:
         """Queue a frame for the loop; when the loop lags, the oldest frame queued is dropped
@@ -199,12 +204,8 @@ class CameraNode(Node):
         if self._phase == "fault":
             return
         for eye, stamp, image in frames:
-            problem = self._rig.size_problem(eye, image)
-            if problem:
-                self._fault(problem)
-                return
             self._last_frame[eye] = time.time()
-            self._rig.add_frame(eye, stamp, image)
+            self._rig.add_frame(eye, stamp, image, undistorted=True)
         out = self._rig.poll(time.time())
         self._dropped_pairs += len(out.problems)
         for left, right in out.pairs:

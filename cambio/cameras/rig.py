@@ -32,7 +32,8 @@ class RigOutput:
 
 class Undistorter:
     """Removes one camera's lens distortion (OpenCV remap); the undistorted image keeps the
-    camera matrix K, so the published intrinsics are the calibration's."""
+    camera matrix K, so the published intrinsics are the calibration's. Safe to call from
+    several threads (the maps are read only)."""
 
     def __init__(self, cam: Intrinsics):
         import cv2
@@ -88,9 +89,12 @@ class Rig:
         """A joint state (stamped on the graph's clock); why it was refused, or None."""
         return self.joints.add(msg.header.stamp, msg.name, msg.position)
 
-    def add_frame(self, eye: str, stamp: float, image: np.ndarray) -> None:
-        """A frame of ``eye`` captured at ``stamp`` (s, the graph's clock)."""
-        self.pairer.add(eye, Stamped(stamp, image))
+    def add_frame(self, eye: str, stamp: float, image: np.ndarray,
+                  undistorted: bool = False) -> None:
+        """A frame of ``eye`` captured at ``stamp`` (s, the graph's clock); ``undistorted``:
+        already through :attr:`undistort` (a capture thread may do it, in parallel)."""
+        self.pairer.add(eye, Stamped(stamp, image if undistorted
+                                     else self.undistort[eye](image)))
 
     def poll(self, now: float) -> RigOutput:
         """The pairs that can be posed now; pairs whose capture time the joint states have
@@ -132,5 +136,5 @@ class Rig:
                                 fy=cam.fy, cx=cam.cx, cy=cam.cy, near=self.near, far=self.far,
                                 pose=[float(x) for x in pose.reshape(-1)])
             images.append(m.Image(header=m.Header(stamp=frame.stamp), camera=info,
-                                  image=np.ascontiguousarray(self.undistort[eye](frame.item))))
+                                  image=np.ascontiguousarray(frame.item)))
         return images[0], images[1]
