@@ -3,8 +3,8 @@ vergence on real-style footage.
 
     python benchmarks/cameras.py [--seconds 8] [--rates 30 60] [--repeats 10]
 
-1. Two 640×480 sources (lossless video files of a noise texture, played in real time at each
-   of ``--rates``) into the camera node, in its own process, with a calibration that has lens
+1. Two 640×480 sources (MJPEG video files of a moving noise texture, as UVC cameras deliver
+   MJPEG, played in real time at each of ``--rates``) into the camera node, in its own process, with a calibration that has lens
    distortion (so every frame is undistorted) and joint states published at 100 Hz by this
    process. Per frame: capture-to-publish latency, from the frame's capture time (its stamp)
    to this process receiving it (reading, queueing, pairing, posing, undistortion, encoding,
@@ -75,7 +75,7 @@ def write_videos(folder: Path, rate: float, seconds: float) -> list[str]:
     paths = []
     for eye in ("left", "right"):
         path = folder / f"{eye}_{rate:g}.avi"
-        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), rate, (W, H))
+        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), rate, (W, H))
         for k in range(int(rate * seconds)):
             writer.write(np.roll(texture, k, axis=1))
         writer.release()
@@ -255,7 +255,7 @@ def main() -> None:
     parser.add_argument("--skip-node", action="store_true", help="only part 2")
     args = parser.parse_args()
     if not args.skip_node:
-        print(f"camera node, two {W}×{H} sources (lossless files played in real time), "
+        print(f"camera node, two {W}×{H} sources (MJPEG files played in real time), "
               "undistortion on, capture-to-publish latency to another process")
         header = (f"{'rate Hz':>7} | {'pairs':>5} {'of':>4} {'lost':>4} | {'pair rate':>9} | "
                   f"{'latency p50 ms':>14} {'p99':>6} | {'max pair err ms':>15} | "
