@@ -1,4 +1,4 @@
-"""``cambio calibrate`` on checkerboard pairs rendered by cambio's renderer at known camera
+"""``cambio capture`` and ``cambio calibrate`` on checkerboard pairs rendered by cambio's renderer at known camera
 parameters, and its refusals; the calibration file's reading.
 
 The views: the default head at zero joints with 640×480 eye cameras of known fx, fy, cx, cy,
@@ -11,6 +11,7 @@ continuous image coordinates halve.
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -73,7 +74,24 @@ def views():
 
 
 def test_calibration_recovers_the_rendered_cameras(views, tmp_path, capsys):
-    _write(tmp_path / "pairs", views)
+    """The rendered views as each camera's stream (an image folder per camera), through
+    ``cambio capture`` into pairs, then ``cambio calibrate``."""
+    for eye in ("left", "right"):
+        (tmp_path / eye).mkdir()
+        for i, pair in enumerate(views):
+            cv2.imwrite(str(tmp_path / eye / f"{i:03d}.png"),
+                        cv2.cvtColor(pair[eye], cv2.COLOR_RGB2BGR))
+    assert main(["capture", "--left", str(tmp_path / "left"), "--right", str(tmp_path / "right"),
+                 "-o", str(tmp_path / "pairs"), "--count", "10", "--interval", "0"]) == 0
+    assert main(["capture", "--left", str(tmp_path / "left"), "--right", str(tmp_path / "right"),
+                 "-o", str(tmp_path / "pairs"), "--count", "4", "--interval", "0"]) == 0
+    # the second session numbers on: its 4 pairs are the streams' first 4 again
+    saved = sorted(p.name for p in (tmp_path / "pairs").iterdir())
+    assert saved == sorted([f"{e}_{i:03d}.png" for e in ("left", "right") for i in range(14)])
+    first = cv2.imread(str(tmp_path / "pairs" / "right_010.png"))
+    assert np.array_equal(first[..., ::-1], views[0]["right"])
+    for k in range(4):  # replace the repeats by the streams' last 4 views
+        _write(tmp_path / "pairs", [views[10 + k]], [f"{10 + k:03d}"])
     out = tmp_path / "stereo.yaml"
     assert main(["calibrate", str(tmp_path / "pairs"), "--board", "9x6", "--square",
                  str(SQUARE), "-o", str(out)]) == 0
@@ -100,9 +118,27 @@ def test_calibration_recovers_the_rendered_cameras(views, tmp_path, capsys):
         np.testing.assert_allclose(pose["rotation"], EYE_R_OPTICAL, atol=0.005)
     errors = data["reprojection_error_px"]
     assert 0 < errors["stereo"] < 0.5 and data["views"] == 14
+    printed_mm = float(re.search(r"stereo: baseline ([0-9.]+) mm", printed).group(1))
+    assert abs(printed_mm - 1000 * HEAD.baseline) < 1.0
     loaded = load_calibration(out)  # what the camera node reads back
     assert loaded.left.fx == pytest.approx(data["left"]["fx"])
     assert loaded.baseline == pytest.approx(np.linalg.norm(translation))
+
+
+def test_capture_refuses_sources_it_cannot_use(views, tmp_path, capsys):
+    (tmp_path / "left").mkdir()
+    (tmp_path / "small").mkdir()
+    cv2.imwrite(str(tmp_path / "left" / "0.png"), views[0]["left"])
+    cv2.imwrite(str(tmp_path / "small" / "0.png"), views[0]["left"][:100])
+    base = ["capture", "-o", str(tmp_path / "out"), "--interval", "0"]
+    assert main([*base, "--left", str(tmp_path / "left"), "--right", "/no/such.avi"]) == 1
+    assert "OpenCV cannot open it" in capsys.readouterr().err
+    assert main([*base, "--left", str(tmp_path / "left"), "--right", str(tmp_path / "small")]) == 1
+    assert "the left frames are 640×480, the right ones 640×100" in capsys.readouterr().err
+    assert main([*base, "--left", str(tmp_path / "left"), "--right", str(tmp_path / "left"),
+                 "--count", "3"]) == 1
+    assert "end of the folder after 1 images (1 pairs saved)" in capsys.readouterr().err
+    assert main([*base, "--left", "0", "--right", "1", "--count", "0"]) == 2
 
 
 def test_calibrate_refuses_bad_input_with_the_reason(views, tmp_path, capsys):
