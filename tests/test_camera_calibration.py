@@ -1,5 +1,5 @@
-"""``cambio capture`` and ``cambio calibrate`` on checkerboard pairs rendered by cambio's renderer at known camera
-parameters, and its refusals; the calibration file's reading.
+"""``cambio capture`` and ``cambio calibrate`` on checkerboard pairs rendered by cambio's
+renderer at known camera parameters, and their refusals; the calibration file's reading.
 
 The views: the default head at zero joints with 640×480 eye cameras of known fx, fy, cx, cy,
 a 9×6 board at 14 poses in front of it (tilted up to ±34°, 0.35–0.6 m away). Each view is
