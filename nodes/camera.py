@@ -268,11 +268,17 @@ class CameraNode(Node):
         self._release()
 
     def _release(self) -> None:
+        """Stop the capture threads and close their sources. A source whose read is still
+        blocked (a hung device) is left to the process's exit: closing it under a blocked
+        read is not safe in every OpenCV backend."""
         self._stop_event.set()
-        for thread in self._threads:
-            thread.join(timeout=2.0)
-        for source in self._sources.values():
+        for eye, source in self._sources.items():
+            thread = next((t for t in self._threads if t.name == f"capture-{eye}"), None)
+            if thread is not None:
+                thread.join(timeout=1.0)
+            if thread is not None and thread.is_alive():
+                self.log.warning("camera %s: its source %r does not return from a read; "
+                                 "not closed", eye, source.spec)
+                continue
             source.release()
         self._sources = {}
-
-

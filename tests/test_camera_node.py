@@ -5,12 +5,14 @@ refusing requests on the stale frames, and the graph still running."""
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
 import pytest
 
 from cambio import messages as m
+from cambio.cameras.sources import Frame, Source, SourceError
 from cambio.messages import topics
 from cambio.runtime import GraphClient
 from tests.support import footage
@@ -130,3 +132,88 @@ def test_a_file_that_ends_is_a_fault_and_the_graph_keeps_running(run):
     assert answer and answer[-1].phase == "invalid" and "s old" in answer[-1].reason
     assert not any(t.request.request_id == 2 for t in run["target"])
     assert run["alive"] == [True, True]
+
+
+class _LiveCamera(Source):
+    """A live camera that delivers ``frames`` frames, one every 20 ms, then hangs (the cable
+    pulled out: its read blocks, until the driver's timeout of 0.8 s)."""
+
+    def __init__(self, spec: str, frames: int):
+        super().__init__(spec, live=True, fps=50.0)
+        self.left, self.closed = frames, threading.Event()
+
+    def read(self) -> Frame:
+        if self.left <= 0:
+            self.closed.wait(0.8)
+            raise SourceError(f"source {self.spec!r}: select() timeout")
+        self.left -= 1
+        time.sleep(0.02)
+        return Frame(np.zeros((footage.HEIGHT, footage.WIDTH, 3), np.uint8), None)
+
+    def release(self) -> None:
+        self.closed.set()
+
+
+def test_a_live_camera_that_stops_delivering_is_a_fault(tmp_path, monkeypatch):
+    """The node in this process, its cameras replaced by ones that stop after 10 frames: a
+    fault after ``stall_s``, naming the source, and the node goes on (state still sent)."""
+    from cambio.nodes import camera as camera_node
+    from cambio.runtime import Registry
+    from cambio.scenario.graph import free_endpoint
+
+    monkeypatch.setattr(camera_node, "open_source", lambda spec, *a: _LiveCamera(spec, 10))
+    calibration = tmp_path / "stereo.yaml"
+    footage.calibration().save(calibration)
+    master = free_endpoint()
+    registry = Registry(master)
+    registry.start()
+    node = camera_node.CameraNode("camera", master=master, params={
+        "left": "0", "right": "1", "calibration": str(calibration), "stall_s": 0.3})
+    states: list[m.CameraState] = []
+    try:
+        node.start()
+        with GraphClient(master=master) as c:
+            c.subscribe(topics.CAMERA_STATE, m.CameraState, states.append)
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline and not any(s.phase == "fault" for s in states):
+                c.publish(topics.JOINT_STATES, m.JointState(
+                    header=m.Header(stamp=time.time()), name=list(m.JOINT_NAMES),
+                    position=[0.0] * 5, velocity=[0.0] * 5))
+                node.spin_once(0.005)
+                c.spin_once(0.005)
+            fault = next(s for s in states if s.phase == "fault")
+            assert "source '0' (left): no frame for" in fault.reason
+            assert "limit stall_s = 0.3 s" in fault.reason
+            assert fault.pairs >= 5 and "streaming" in [s.phase for s in states]
+            count = len(states)
+            end = time.monotonic() + 1.2  # the state goes out once a second
+            while time.monotonic() < end:
+                node.spin_once(0.01)
+                c.spin_once(0.01)
+            assert len(states) > count and states[-1].phase == "fault"
+    finally:
+        node.close()
+        registry.stop()
+
+
+def test_a_camera_node_without_a_calibration_stops_with_the_reason(tmp_path, caplog):
+    from cambio.nodes.camera import CameraNode
+    from cambio.runtime import Registry
+    from cambio.scenario.graph import free_endpoint
+
+    master = free_endpoint()
+    registry = Registry(master)
+    registry.start()
+    try:
+        for params, message in (({}, "parameter 'calibration' is required"),
+                                ({"calibration": str(tmp_path / "none.yaml")},
+                                 "none.yaml: cannot read the calibration file")):
+            node = CameraNode("camera", master=master, params=params)
+            try:
+                node.start()
+                assert node.exit_code == 2
+                assert any(message in r.getMessage() for r in caplog.records)
+            finally:
+                node.close()
+    finally:
+        registry.stop()
