@@ -125,3 +125,43 @@ def test_launching_the_dynamixel_head_with_cameras_brings_up_the_camera_node():
     assert nodes["perception"].parameters["vergence_source"] == "auto"
     plain = {n.name: n for n in load_launch("dynamixel", {}).nodes}
     assert "camera" not in plain and plain["environment"].parameters["real_cameras"] == ""
+
+
+class _Graph:
+    """What :func:`cambio.cli.gaze_request._not_ready` asks of a graph: its nodes and each
+    node's topic statistics."""
+
+    def __init__(self, nodes: dict, delivered: dict):
+        self.nodes, self.delivered = nodes, delivered
+
+    def graph_nodes(self) -> dict:
+        return self.nodes
+
+    def node_request(self, name: str, payload: dict, timeout_s: float) -> dict:
+        return {"stats": {t: {"delivered": n} for t, n in self.delivered.items()}}
+
+
+@pytest.mark.parametrize("cameras", [False, True])
+def test_a_request_waits_for_depth_images_only_where_there_can_be_some(cameras):
+    """``cambio look`` and the scenario runner wait until perception has the eyes' frames:
+    the images and depth images of the rendered eyes, the images alone of real cameras."""
+    from cambio.cli.gaze_request import _not_ready
+    from cambio.messages import topics
+
+    eyes = [topics.image_topic(e) for e in ("left", "right")]
+    depths = [topics.depth_topic(e) for e in ("left", "right")]
+    nodes = {"perception": {"state": "up", "publishes": {},
+                            "subscribes": dict.fromkeys([topics.ATTENTION_REQUEST, *eyes,
+                                                         *depths], "")}}
+    if cameras:
+        nodes["camera"] = {"state": "up", "publishes": {topics.CAMERA_STATE: "", eyes[0]: ""},
+                           "subscribes": {}}
+    graph = _Graph(nodes, dict.fromkeys(eyes, 5))
+    missing = _not_ready(graph, topics.ATTENTION_REQUEST, direct=False)
+    if cameras:
+        assert missing is None
+    else:
+        assert missing == "perception has no /env/left/depth yet"
+    graph.delivered = dict.fromkeys(depths, 5)
+    assert _not_ready(graph, topics.ATTENTION_REQUEST, direct=False) == \
+        "perception has no /env/left/image yet"

@@ -30,7 +30,8 @@ RESEND_S = 3.0
 was serving it may have crashed and been respawned, forgetting it."""
 READY_TOPICS = tuple(f(e) for e in ("left", "right") for f in (topics.image_topic,
                                                                 topics.depth_topic))
-"""The frames perception must have received before a request is sent to it."""
+"""The frames perception must have received before a request is sent to it (the images only
+in a graph with real cameras, whose camera node publishes ``/camera/state``: no depth there)."""
 DEFAULT_EYE_CAMERA = {"width": 256, "height": 256, "fov_deg": 60.0}  # the default eye cameras
 
 
@@ -162,6 +163,8 @@ def _not_ready(client: GraphClient, topic: str, direct: bool) -> str | None:
         return f"node(s) {', '.join(stale)} not up"
     if direct:
         return None
+    real = any(topics.CAMERA_STATE in e.get("publishes", {}) for e in nodes.values())
+    wanted = [t for t in READY_TOPICS if not (real and t.endswith("/depth"))]
     for name, entry in nodes.items():
         if topic not in entry["subscribes"]:
             continue
@@ -169,7 +172,7 @@ def _not_ready(client: GraphClient, topic: str, direct: bool) -> str | None:
             stats = client.node_request(name, {"op": "info"}, timeout_s=1.0).get("stats", {})
         except (TimeoutError, LookupError):
             return f"{name} does not answer"
-        for frames in READY_TOPICS:
+        for frames in wanted:
             if frames in entry["subscribes"] and not stats.get(frames, {}).get("delivered"):
                 return f"{name} has no {frames} yet"
     return None
