@@ -6,5 +6,7 @@
 - :mod:`.sources`: opening a V4L2 device, a video file, an image folder or any OpenCV source.
 - :mod:`.stamping`: a buffer of joint states interpolated at a frame's capture time, and
   left/right pairing by time.
+- :mod:`.rig`: the two together, pure: frames and joint states in, undistorted image pairs
+  posed at their capture time out (what the camera node runs).
 - :mod:`.boards`: checkerboard scenes for cambio's renderer (calibration tests, benchmarks).
 """
