@@ -108,6 +108,8 @@ class EnvironmentNode(Node):
         Param("body_camera_height", int, 64, "body camera height (pixels)", min=8, max=4096),
         Param("body_camera_fov_deg", float, 100.0, "body camera's horizontal field of view "
               "(deg)", min=1.0, max=170.0),
+        Param("real_cameras", str, "", "calibration file of real eye cameras: when set, the "
+              "camera node publishes the eye images and this node renders the overview only"),
     )
 
     @property
@@ -284,6 +286,8 @@ class EnvironmentNode(Node):
                                              p["overview_fov_deg"] or None, position, target)
 
     def _wanted(self, camera: str) -> bool:
+        if camera in topics.EYES and self.params["real_cameras"]:
+            return False  # the real cameras' node owns the eye topics
         return (self.has_subscribers(topics.image_topic(camera))
                 or self.has_subscribers(topics.depth_topic(camera)))
 

@@ -24,6 +24,7 @@ COMMANDS = (
     "cambio.cli.keys",
     "cambio.cli.bag",
     "cambio.cli.foxglove",
+    "cambio.cli.cameras",
 )
 
 
