@@ -19,6 +19,7 @@ import collections
 import contextlib
 import dataclasses
 import logging
+import math
 import os
 import signal
 import time
@@ -415,7 +416,9 @@ class Node:
         if self._has_pending:
             timeout_s = 0.0
         io = self._io
-        ready = dict(io.poller.poll(int(timeout_s * 1000)))
+        # rounded up to the poller's whole milliseconds: a timer fires up to 1 ms late rather
+        # than the loop spinning through the last fraction of a millisecond before each one
+        ready = dict(io.poller.poll(math.ceil(timeout_s * 1000)))
         self._account_for_pause()
         if io.events.socket in ready:
             self._read_events()
