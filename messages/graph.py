@@ -355,7 +355,8 @@ class SceneObject(Struct):
     plane [x, y], normal = local +z) or ``avatar`` (another agent's head). position: the
     centre (m; an avatar's: the point between its eyes). pose: world_T_object, 16 floats
     row-major (an avatar's: world_T_neck-pivot at zero joints). For an avatar, ``head`` is its
-    head description and ``joints`` its current joint positions (rad)."""
+    head description and ``joints`` its current joint positions (rad). mapped: whether the
+    navigation node's global map holds it (False: an obstacle found only by looking)."""
 
     name: str
     shape: str
@@ -366,6 +367,7 @@ class SceneObject(Struct):
     pose: list[float] = field(default_factory=list)
     head: HeadInfo | None = None
     joints: dict[str, float] = field(default_factory=dict)
+    mapped: bool = True
 
     def pose_matrix(self) -> np.ndarray:
         return np.asarray(self.pose, dtype=float).reshape(4, 4)
@@ -382,7 +384,7 @@ class Scene(Message):
     the current scene was loaded: its ids are those of frames with the same scene_revision."""
 
     SCHEMA = "cambio/Scene"
-    VERSION = 2
+    VERSION = 3
     header: Header = field(default_factory=_header)
     objects: list[SceneObject] = field(default_factory=list)
     revision: int = 0

@@ -12,6 +12,7 @@ A scene file is YAML (world frame REP 103, metres; angles in radians except keys
         position: [1.0, 0.2, 0.1]       # centre (m), required
         orientation_deg: [0, 0, 30]     # optional roll, pitch, yaw (or `orientation` in rad)
         color: [1, 0, 0]                # optional RGB in [0, 1]
+        mapped: false                   # optional: not on the navigation map (default true)
     avatars:
       - name: bob                       # unique among objects and avatars ("self" is reserved)
         position: [2.0, 0.8, 0.0]       # neck pivot (m)
@@ -48,7 +49,7 @@ SHAPES = ("sphere", "box", "cylinder", "plane")
 _SHAPE_FIELDS = {"sphere": ("radius",), "box": ("size",), "cylinder": ("radius", "height"),
                  "plane": ("size",)}
 _OBJECT_KEYS = {"name", "shape", "radius", "size", "height", "position", "orientation",
-                "orientation_deg", "color"}
+                "orientation_deg", "color", "mapped"}
 _AVATAR_KEYS = {"name", "position", "orientation", "orientation_deg", "head", "joints",
                 "joints_deg", "color", "iris_color"}
 _TOP_KEYS = {"objects", "avatars", "overview", "light", "background"}
@@ -70,6 +71,7 @@ class ObjectSpec:
     dims: tuple[float, ...]
     pose: np.ndarray
     color: tuple[float, float, float]
+    mapped: bool = True
 
     @property
     def position(self) -> np.ndarray:
@@ -210,8 +212,11 @@ def _parse_object(data: Any, index: int, source: str) -> ObjectSpec:
     pose = rotation_rpy(*_orientation(data, where))
     pose[:3, 3] = _vector(_required(data, "position", where), 3, f"{where}: field 'position'")
     color = _color(data.get("color", (0.7, 0.7, 0.7)), f"{where}: field 'color'")
+    mapped = data.get("mapped", True)
+    if not isinstance(mapped, bool):
+        raise SceneError(f"{where}: field 'mapped' must be true or false, got {mapped!r}")
     return ObjectSpec(name=name, shape=shape, dims=_dims(data, shape, where), pose=pose,
-                      color=color)
+                      color=color, mapped=mapped)
 
 
 def _dims(data: Mapping[str, Any], shape: str, where: str) -> tuple[float, ...]:

@@ -23,7 +23,7 @@ def scene_message(scene: Scene, avatar_joints: Mapping[str, Mapping[str, float]]
     ids = scene.object_ids()
     objects = [m.SceneObject(name=o.name, shape=o.shape, position=[float(x) for x in o.position],
                              size=list(o.dims), color=list(o.color), id=ids[o.name],
-                             pose=_flat(o.pose)) for o in scene.objects]
+                             pose=_flat(o.pose), mapped=o.mapped) for o in scene.objects]
     for av in scene.avatars:
         joints = {n: float(v) for n, v in avatar_joints[av.name].items()}
         objects.append(m.SceneObject(

@@ -1,0 +1,187 @@
+"""The navigation map: an occupancy grid of the ground plane built from footprints, each
+inflated by the body's radius plus a clearance, so that a free cell is a place the body's
+centre may be.
+
+Cell (i, j) covers x in [x0 + i·res, x0 + (i+1)·res), y in [y0 + j·res, y0 + (j+1)·res)
+(metres, world frame); its centre is the point the planner uses.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .footprint import Footprint
+
+DEFAULT_RESOLUTION_M = 0.05
+BOUNDS_MARGIN_M = 1.0
+"""Without a floor to bound the map, it reaches this far beyond every object and the start."""
+MAX_CELLS = 4_000_000
+"""The largest map (cells) built: 100 m × 100 m at 5 cm."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Bounds:
+    """A rectangle of the ground plane: x in [xmin, xmax], y in [ymin, ymax] (m)."""
+
+    xmin: float
+    ymin: float
+    xmax: float
+    ymax: float
+
+    def contains(self, x: float, y: float) -> bool:
+        return self.xmin <= x <= self.xmax and self.ymin <= y <= self.ymax
+
+    def __str__(self) -> str:
+        return (f"x [{self.xmin:.2f}, {self.xmax:.2f}] m, y [{self.ymin:.2f}, "
+                f"{self.ymax:.2f}] m")
+
+
+class OccupancyGrid:
+    """Free and blocked cells over ``bounds`` at ``resolution`` m: a cell is blocked when its
+    centre lies within ``inflation`` m of a footprint. ``owner[i, j]`` names (by index into
+    :attr:`names`) the footprint that blocks a cell, -1 for a free one."""
+
+    def __init__(self, bounds: Bounds, footprints: Sequence[Footprint], inflation: float,
+                 resolution: float = DEFAULT_RESOLUTION_M):
+        if not (math.isfinite(resolution) and resolution > 0):
+            raise ValueError(f"map resolution must be > 0 m, got {resolution}")
+        if not (math.isfinite(inflation) and inflation >= 0):
+            raise ValueError(f"map inflation must be >= 0 m, got {inflation}")
+        nx = max(1, math.ceil((bounds.xmax - bounds.xmin) / resolution))
+        ny = max(1, math.ceil((bounds.ymax - bounds.ymin) / resolution))
+        if nx * ny > MAX_CELLS:
+            raise ValueError(f"a map of {bounds} at {resolution} m would have {nx * ny} cells "
+                             f"(at most {MAX_CELLS})")
+        self.bounds, self.resolution, self.inflation = bounds, resolution, inflation
+        self.shape = (nx, ny)
+        self.names: list[str] = []
+        self.owner = np.full(self.shape, -1, dtype=np.int32)
+        self.seen = np.zeros(self.shape, dtype=bool)  # cells hit by block_points
+        for fp in footprints:
+            self.add(fp)
+
+    @property
+    def blocked(self) -> np.ndarray:
+        return self.owner >= 0
+
+    def centers(self) -> np.ndarray:
+        """Cell centres (nx, ny, 2), m."""
+        xs = self.bounds.xmin + (np.arange(self.shape[0]) + 0.5) * self.resolution
+        ys = self.bounds.ymin + (np.arange(self.shape[1]) + 0.5) * self.resolution
+        return np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1)
+
+    def add(self, fp: Footprint) -> None:
+        """Block the cells within the inflation of ``fp`` (only its bounding window is tested)."""
+        reach = fp.radius if fp.polygon is None else 0.0
+        lo = (fp.center if fp.polygon is None else fp.polygon.min(axis=0)) - reach - self.inflation
+        hi = (fp.center if fp.polygon is None else fp.polygon.max(axis=0)) + reach + self.inflation
+        (i0, j0), (i1, j1) = self.cell(*lo, clip=True), self.cell(*hi, clip=True)
+        window = self.centers()[i0:i1 + 1, j0:j1 + 1]
+        hit = fp.distance(window) < self.inflation + 1e-9
+        if not hit.any():
+            return
+        if fp.name not in self.names:
+            self.names.append(fp.name)
+        index = self.names.index(fp.name)
+        sub = self.owner[i0:i1 + 1, j0:j1 + 1]
+        sub[hit & (sub < 0)] = index
+
+    def block_points(self, points: np.ndarray, name: str) -> int:
+        """Block the cells within the inflation of ground points (N×2, m) under ``name``
+        (points outside the map are dropped); the number of cells newly blocked.
+
+        The points are binned into cells and each hit cell blocks the cells whose centres
+        lie within ``inflation`` plus half a cell diagonal of its centre: never less than the
+        points' own inflation."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        keep = ((pts[:, 0] >= self.bounds.xmin) & (pts[:, 0] <= self.bounds.xmax)
+                & (pts[:, 1] >= self.bounds.ymin) & (pts[:, 1] <= self.bounds.ymax))
+        hits = np.zeros(self.shape, dtype=bool)
+        ij = self._cells(pts[keep])
+        hits[ij[:, 0], ij[:, 1]] = True
+        hits &= ~self.seen  # a cell hit before has been grown already
+        if not hits.any():
+            return 0
+        grown = _dilate(hits, (self.inflation + self.resolution * math.sqrt(0.5))
+                        / self.resolution)
+        self.seen |= hits
+        new = grown & (self.owner < 0)
+        if name not in self.names:
+            self.names.append(name)
+        self.owner[new] = self.names.index(name)
+        return int(new.sum())
+
+    def cell(self, x: float, y: float, clip: bool = False) -> tuple[int, int]:
+        """The cell holding point (x, y) m (clipped into the grid with ``clip``)."""
+        i = math.floor((x - self.bounds.xmin) / self.resolution)
+        j = math.floor((y - self.bounds.ymin) / self.resolution)
+        if clip:
+            i, j = min(max(i, 0), self.shape[0] - 1), min(max(j, 0), self.shape[1] - 1)
+        return i, j
+
+    def _cells(self, pts: np.ndarray) -> np.ndarray:
+        ij = np.floor((pts - [self.bounds.xmin, self.bounds.ymin]) / self.resolution)
+        return np.clip(ij.astype(np.int64), 0, np.array(self.shape) - 1)
+
+    def center(self, i: int, j: int) -> np.ndarray:
+        return np.array([self.bounds.xmin + (i + 0.5) * self.resolution,
+                         self.bounds.ymin + (j + 0.5) * self.resolution])
+
+    def inside(self, i: int, j: int) -> bool:
+        return 0 <= i < self.shape[0] and 0 <= j < self.shape[1]
+
+    def blocker(self, x: float, y: float) -> str | None:
+        """The name of what blocks the cell of (x, y), or None when it is free."""
+        i, j = self.cell(x, y, clip=True)
+        k = int(self.owner[i, j])
+        return None if k < 0 else self.names[k]
+
+    def segment_free(self, a: Sequence[float], b: Sequence[float]) -> bool:
+        """Whether every cell along the segment a → b (m) is free (sampled at a quarter cell)."""
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        n = max(2, math.ceil(np.linalg.norm(b - a) / (self.resolution / 4.0)) + 1)
+        pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+        ij = self._cells(pts)
+        return not bool(self.blocked[ij[:, 0], ij[:, 1]].any())
+
+    def copy(self) -> OccupancyGrid:
+        out = object.__new__(OccupancyGrid)
+        out.__dict__.update(self.__dict__)
+        out.names, out.owner, out.seen = list(self.names), self.owner.copy(), self.seen.copy()
+        return out
+
+
+def scene_bounds(footprints: Sequence[Footprint], floors: Sequence[Bounds],
+                 start: Sequence[float]) -> Bounds:
+    """The map's extent: the union of the floors when there are any (the body walks on them),
+    else every footprint and the start with :data:`BOUNDS_MARGIN_M` around."""
+    if floors:
+        return Bounds(min(f.xmin for f in floors), min(f.ymin for f in floors),
+                      max(f.xmax for f in floors), max(f.ymax for f in floors))
+    pts = [np.asarray(start[:2], dtype=float)]
+    for fp in footprints:
+        if fp.polygon is None:
+            pts += [fp.center - fp.radius, fp.center + fp.radius]
+        else:
+            pts += list(fp.polygon)
+    arr = np.array(pts)
+    lo, hi = arr.min(axis=0) - BOUNDS_MARGIN_M, arr.max(axis=0) + BOUNDS_MARGIN_M
+    return Bounds(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+
+
+def _dilate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
+    """``mask`` grown by a disc of ``radius_cells`` (cell-centre distance)."""
+    r = math.floor(radius_cells)
+    out = mask.copy()
+    nx, ny = mask.shape
+    for di in range(-r, r + 1):
+        for dj in range(-r, r + 1):
+            if (di or dj) and di * di + dj * dj <= radius_cells * radius_cells:
+                src = mask[max(0, -di):nx - max(0, di), max(0, -dj):ny - max(0, dj)]
+                out[max(0, di):nx - max(0, -di), max(0, dj):ny - max(0, -dj)] |= src
+    return out
