@@ -1,0 +1,64 @@
+"""A body walked by the navigator on a simulated clock, for the navigation tests: every step
+recorded, and the geometry the tests check it against computed here, not by the code under
+test."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from cambio import messages as m
+from cambio.navigation import BodyState, Navigator, SimBody
+
+DT = 0.01  # the navigation node's default period (100 Hz)
+
+
+@dataclasses.dataclass
+class Walk:
+    states: list[BodyState]
+    published: list[m.NavigationState]
+
+    @property
+    def final(self) -> m.NavigationState:
+        return self.published[-1]
+
+    def array(self) -> np.ndarray:
+        """(T, 5): x, y, yaw, v, w per step."""
+        return np.array([[s.x, s.y, s.yaw, s.v, s.w] for s in self.states])
+
+
+def walk(nav: Navigator, body: SimBody, goal: m.NavigationGoal, until_s: float = 40.0,
+         see: Callable[[BodyState, float], list[m.NavigationState]] | None = None,
+         see_every_s: float = 0.1) -> Walk:
+    """Send ``goal`` and step until a final state (or ``until_s``); ``see(state, t)`` is
+    called every ``see_every_s`` (the body camera)."""
+    t, next_look = 0.0, 0.0
+    published = nav.set_goal(goal, body.state, t)
+    states = [body.state]
+    while nav.follower is not None and t < until_s:
+        if see is not None and t >= next_look:
+            published += see(body.state, t)
+            next_look += see_every_s
+        v, w, out = nav.step(body.state, t, body.bumped)
+        published += out
+        states.append(body.step(v, w, DT))
+        t += DT
+    return Walk(states, published)
+
+
+def box_distance(p: np.ndarray, center, half, yaw: float = 0.0) -> np.ndarray:
+    """Distance (m) of ground points (..., 2) to a box's footprint (centre, half sizes x, y,
+    turned ``yaw`` about z); 0 inside."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = np.asarray(p, dtype=float) - np.asarray(center, dtype=float)
+    local = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+    out = np.maximum(np.abs(local) - np.asarray(half, dtype=float), 0.0)
+    return np.hypot(out[..., 0], out[..., 1])
+
+
+def disc_distance(p: np.ndarray, center, radius: float) -> np.ndarray:
+    return np.maximum(np.linalg.norm(np.asarray(p, dtype=float) - center, axis=-1) - radius,
+                      0.0)
