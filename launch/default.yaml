@@ -7,6 +7,7 @@
 # perception, `--host head` control (and its servos) and decision.
 #   cambio launch default record:=run.mcap        # the whole run recorded (docs/recording.md)
 #   cambio launch default viewer:=false           # without the web page (http://127.0.0.1:8080/)
+#   cambio launch default body_start:="[0.5, -1.0, 45]"   # the body elsewhere (then: cambio walk)
 arguments:
   - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
   - {name: scene, default: "", description: "scene file, or a packaged scene's name ('' = the default scene)"}
@@ -15,7 +16,7 @@ arguments:
   - {name: vergence_source, default: zbuffer, description: "target depth from the Z-buffer (zbuffer) or stereo disparity (disparity)"}
   - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
   - {name: dynamixel_config, default: "", description: "Dynamixel configuration ('' = packaged)"}
-  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence or meeting (each avatar in turn)"}
+  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence, meeting (each avatar in turn) or tour (walk through the scene looking at each object)"}
   - {name: sequence, default: "[]", description: "object names to look at in turn, for decision_mode sequence (a YAML list)"}
   - {name: recognize, default: "true", description: "recognize (or learn) what each fixation shows"}
   - {name: memory_file, default: "", description: "associative memory file (JSON) kept across runs ('' = none)"}
@@ -23,6 +24,7 @@ arguments:
   - {name: rate_hz, default: 30.0, description: "eye-camera render rate (Hz)"}
   - {name: record, default: "", description: "MCAP file to record the run into ('' = no recording)"}
   - {name: record_compression, default: lz4, description: "the recording's chunk compression: lz4, zstd (files about half as large, half as fast) or none"}
+  - {name: body_start, default: "[0.0, 0.0, 0.0]", description: "the body's start pose [x, y, yaw_deg] (m, degrees)"}
   - {name: viewer, default: true, description: "serve the live web viewer (true or false)"}
   - {name: viewer_host, default: 127.0.0.1, description: "the viewer's address (0.0.0.0: every interface)"}
   - {name: viewer_port, default: 8080, description: "the viewer's TCP port (0: a free one)"}
@@ -42,6 +44,9 @@ include:
       policy: $(arg policy)
       port: $(arg port)
       dynamixel_config: $(arg dynamixel_config)
+  - file: navigation.yaml
+    host: head
+    arguments: {body_start: $(arg body_start)}
   - file: viewer.yaml
     host: workstation
     if: $(arg viewer)

@@ -9,6 +9,7 @@ NODE_TYPES = {
     "perception": "cambio.nodes.perception:PerceptionNode",
     "control": "cambio.nodes.control:ControlNode",
     "decision": "cambio.nodes.decision:DecisionNode",
+    "navigation": "cambio.nodes.navigation:NavigationNode",
     "recorder": "cambio.nodes.recorder:RecorderNode",
     "player": "cambio.nodes.player:PlayerNode",
     "foxglove": "cambio.nodes.foxglove_bridge:FoxgloveBridgeNode",

@@ -250,6 +250,11 @@ class Navigator:
         v, w = f.command(s)
         return v, w, []
 
+    def abandon(self, reason: str) -> m.NavigationState:
+        """Stop following the goal in progress: it ends ``blocked`` with ``reason``."""
+        self.follower = None
+        return self._state(NavigationPhase.BLOCKED, reason)
+
     # --- states -------------------------------------------------------------------------
 
     def current(self, s: BodyState) -> m.NavigationState:
