@@ -15,6 +15,11 @@ A scenario file::
       - {pixel: [128, 128], camera: left}
       - {object: ball, expect: fixated, timeout_s: 8}
     timeout_s: 5                  # per target
+    body: {start: [0.5, -1.0, 90]}   # optional: the body's start pose [x, y, yaw_deg]
+
+Targets may also walk the body: ``{walk_to: [x, y]}`` (optionally ``yaw_deg``: the heading
+to end with) or ``{walk_to_object: NAME}`` (optionally ``distance``: m from its surface); a
+walk's status is arrived, blocked, no_path or timeout.
 
 Each target is sent once the previous one has settled (or timed out). ``expect`` (optional)
 is the status a target should end with; the exit status is 1 when one does not. The JSON
@@ -24,13 +29,15 @@ with ``status`` (fixated, unreachable, no_surface, invalid, fault or timeout),
 (left, right), ``center_offset_px`` (left, right: the target's distance from each eye image's
 centre, from the eye cameras' intrinsics and the eye poses at the final joints),
 ``settle_time_s`` (from sending to fixation; null unless fixated), ``moved`` (joints that
-moved for this target), ``reason``, ``request_id`` and the ``target`` as given.
+moved for this target), ``body`` (the body's [x, y, yaw] at the end, m and rad), ``reason``,
+``request_id`` and the ``target`` as given.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -101,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _report(i: int, n: int, target: ScenarioTarget, r: TargetResult) -> None:
     """One line per target as it ends."""
-    line = f"[{i + 1}/{n}] {target.spec.describe()}: {r.status}"
+    line = f"[{i + 1}/{n}] {target.describe()}: {r.status}"
     if r.settle_time_s is not None:
         line += f" in {r.settle_time_s:.3f} s"
     if r.moved:
@@ -109,7 +116,9 @@ def _report(i: int, n: int, target: ScenarioTarget, r: TargetResult) -> None:
     if r.eye_error_deg:
         e = r.eye_error_deg
         line += f", eye errors {e['left']:.3f}°/{e['right']:.3f}°"
-    if r.status != "fixated" and r.reason:
+    if target.walk is not None and r.body is not None:
+        line += f", body at ({r.body[0]:.3f}, {r.body[1]:.3f}) m, yaw {math.degrees(r.body[2]):.1f}°"
+    if r.status not in ("fixated", "arrived") and r.reason:
         line += f" ({r.reason})"
     if r.as_expected is False:
         line += f"  << expected {r.expect}"

@@ -1,4 +1,5 @@
-"""What the scenario runner watches on the graph: joint states and eye-camera intrinsics."""
+"""What the scenario runner watches on the graph: joint states, eye-camera intrinsics and
+the body's odometry."""
 
 from __future__ import annotations
 
@@ -13,17 +14,28 @@ from cambio.runtime import GraphClient, Latest
 
 
 class Observer:
-    """The latest joint state and eye-camera intrinsics seen on the graph."""
+    """The latest joint state, eye-camera intrinsics and body odometry seen on the graph."""
 
     def __init__(self, client: GraphClient):
         self.joints: m.JointState | None = None
+        self.odometry: m.BodyOdometry | None = None
         self.intrinsics: dict[str, m.CameraInfo | None] = {"left": None, "right": None}
         client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=Latest(1))
+        client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self._on_odometry,
+                         queue=Latest(1))
         for eye in self.intrinsics:
             client.subscribe(topics.depth_topic(eye), m.Depth, self._camera(eye), queue=Latest(1))
 
     def _on_joints(self, msg: m.JointState) -> None:
         self.joints = msg
+
+    def _on_odometry(self, msg: m.BodyOdometry) -> None:
+        self.odometry = msg
+
+    def body(self) -> list[float] | None:
+        """The body's last pose [x, y, yaw] (m, rad; world frame), None before any odometry."""
+        o = self.odometry
+        return None if o is None else [o.x, o.y, o.yaw]
 
     def _camera(self, eye: str) -> Callable[[m.Depth], None]:
         def store(msg: m.Depth) -> None:

@@ -15,7 +15,9 @@ class TargetResult:
     ``joints`` the joint positions after settling (name -> rad); ``eye_error_deg`` and ``center_offset_px``
     per eye (``left``, ``right``), None without a point; ``settle_time_s`` from sending to
     fixation (None unless fixated); ``moved`` the joints that moved for this target;
-    ``expect`` the status the file asked for (None: any)."""
+    ``expect`` the status the file asked for (None: any); ``body`` the body's pose [x, y,
+    yaw] (m, rad, world frame) at the end (None without odometry). A walk target's status is
+    arrived, blocked, no_path or timeout."""
 
     target: dict
     request_id: int
@@ -28,6 +30,7 @@ class TargetResult:
     settle_time_s: float | None = None
     moved: list[str] = dataclasses.field(default_factory=list)
     expect: str | None = None
+    body: list[float] | None = None
 
     @property
     def as_expected(self) -> bool | None:
@@ -41,7 +44,7 @@ class TargetResult:
             "target": self.target, "request_id": self.request_id, "status": self.status,
             "reason": self.reason, "target_world": self.target_world, "joints": self.joints,
             "eye_error_deg": self.eye_error_deg, "center_offset_px": self.center_offset_px,
-            "settle_time_s": self.settle_time_s, "moved": self.moved,
+            "settle_time_s": self.settle_time_s, "moved": self.moved, "body": self.body,
         }
         if self.expect is not None:
             out["expect"] = self.expect

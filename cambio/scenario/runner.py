@@ -19,6 +19,7 @@ from cambio.cli.gaze_request import (
     send_and_wait,
     wait_until_ready,
 )
+from cambio.cli.walk_request import wait_until_navigation_ready
 from cambio.control.timing import TimingConfig
 from cambio.kinematics import JOINT_NAMES, HeadDescription
 from cambio.launcher.description import LaunchError, launch_arguments
@@ -28,6 +29,7 @@ from .graph import free_endpoint, graph_env, start_graph
 from .observer import Observer
 from .result import TargetResult
 from .schema import Scenario, ScenarioError, ScenarioTarget
+from .walking import walk
 
 SCENE_ONLY = ("scene", "vergence_source")  # meaningless for a graph without them
 # a joint moved when it changed by more than twice its motion-done threshold: less is the
@@ -71,6 +73,8 @@ def launch_assignments(scenario: Scenario, launch_file: str, scene_path: str | N
 def run_target(client: GraphClient, seen: Observer, head: HeadDescription,
                target: ScenarioTarget, direct: bool) -> TargetResult:
     """Send one target, wait for its outcome, and describe it."""
+    if target.walk is not None:
+        return run_walk(client, seen, target)
     before = seen.position()
     rid = new_request_id()
     topic, msg = request_message(target.spec, rid, direct)
@@ -97,7 +101,25 @@ def run_target(client: GraphClient, seen: Observer, head: HeadDescription,
         eye_error_deg=eye_error, center_offset_px=offsets,
         settle_time_s=round(elapsed, 4) if status == "fixated" else None,
         moved=[n for i, n in enumerate(JOINT_NAMES) if abs(after[i] - before[i]) > MOVED_RAD[i]],
-        expect=target.expect)
+        expect=target.expect, body=seen.body())
+
+
+def run_walk(client: GraphClient, seen: Observer, target: ScenarioTarget) -> TargetResult:
+    """Send one walk target, wait for its outcome, and describe it."""
+    before = seen.position()
+    out = walk(client, target.walk, target.timeout_s)
+    after = seen.position()
+    state = out.state
+    return TargetResult(
+        target=target.given, request_id=out.goal_id,
+        status=state.phase if state is not None else "timeout",
+        reason=state.reason if state is not None else
+        f"no final /navigation/state within {target.timeout_s:g} s",
+        target_world=None, joints={n: float(after[i]) for i, n in enumerate(JOINT_NAMES)},
+        settle_time_s=round(out.elapsed, 4) if state is not None and state.phase == "arrived"
+        else None,
+        moved=[n for i, n in enumerate(JOINT_NAMES) if abs(after[i] - before[i]) > MOVED_RAD[i]],
+        expect=target.expect, body=seen.body())
 
 
 class ScenarioAborted(RuntimeError):
@@ -116,7 +138,7 @@ def run_scenario(scenario: Scenario, launch_file: str, direct: bool, start_timeo
     far) when the run cannot go on. ``verbose`` echoes the graph's output as it runs."""
     if direct:
         for t in scenario.targets:
-            if t.spec.kind != "world":
+            if t.spec is not None and t.spec.kind != "world":
                 raise ScenarioError(f"{scenario.path}: {t.spec.describe()} needs perception "
                                     "(drop --direct)")
     head = scenario.head
@@ -135,6 +157,8 @@ def run_scenario(scenario: Scenario, launch_file: str, direct: bool, start_timeo
                     GraphClient(master=graph.master) as client:
                 seen = Observer(client)
                 wait_until_ready(client, direct, start_timeout)
+                if any(t.walk is not None for t in scenario.targets):
+                    wait_until_navigation_ready(client, start_timeout)
                 for i, target in enumerate(scenario.targets):
                     if graph.process.poll() is not None:
                         raise RuntimeError(f"the graph stopped (exit {graph.process.returncode})")

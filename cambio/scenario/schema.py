@@ -13,9 +13,11 @@ from cambio.kinematics import HeadDescription
 from cambio.messages import FINAL_PHASES
 from cambio.yamlfile import read_yaml
 
+from .walking import WALK_KINDS, WALK_STATUSES, WalkSpec, WalkSpecError, parse_body, parse_walk
+
 STATUSES = (*sorted(FINAL_PHASES), "timeout")
 SCENARIO_KEYS = {"backend", "port", "dynamixel_config", "head", "policy", "vergence_source",
-                 "scene", "targets", "timeout_s"}
+                 "scene", "targets", "timeout_s", "body"}
 TARGET_EXTRA = frozenset({"expect", "timeout_s"})
 LAUNCH_ARGS = ("backend", "policy", "head", "port", "dynamixel_config", "vergence_source")
 
@@ -26,13 +28,18 @@ class ScenarioError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class ScenarioTarget:
-    """One target: what to look at, the mapping as the file gave it, how long it may take (s)
-    and the status it should end with (None: any)."""
+    """One target: what to look at (``spec``) or where to walk (``walk``; then ``spec`` is
+    None), the mapping as the file gave it, how long it may take (s) and the status it should
+    end with (None: any)."""
 
-    spec: TargetSpec
+    spec: TargetSpec | None
     given: dict
     timeout_s: float
     expect: str | None = None
+    walk: WalkSpec | None = None
+
+    def describe(self) -> str:
+        return self.spec.describe() if self.walk is None else self.walk.describe()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +80,12 @@ def load_scenario(path: str | Path) -> Scenario:
     if unknown:
         raise ScenarioError(f"{path}: unknown key {unknown[0]!r} (known: {sorted(SCENARIO_KEYS)})")
     settings = _settings(data, path)
+    if "body" in data:
+        try:
+            x, y, yaw_deg = parse_body(data["body"], f"{path}: body")
+        except WalkSpecError as exc:
+            raise ScenarioError(str(exc)) from None
+        settings["body_start"] = f"[{x!r}, {y!r}, {yaw_deg!r}]"
     timeout = positive_seconds(data.get("timeout_s", 5.0), f"{path}: timeout_s")
     targets = data.get("targets")
     if not isinstance(targets, list) or not targets:
@@ -104,15 +117,18 @@ def _settings(data: dict, path: Path) -> dict[str, str]:
 
 
 def _target(data: Any, where: str, default_timeout: float) -> ScenarioTarget:
+    walking = isinstance(data, dict) and any(k in data for k in WALK_KINDS)
     try:
-        spec = parse_target(data, where, TARGET_EXTRA)
-    except RequestArgumentError as exc:
+        spec = None if walking else parse_target(data, where, TARGET_EXTRA)
+        walk = parse_walk(data, where, TARGET_EXTRA) if walking else None
+    except (RequestArgumentError, WalkSpecError) as exc:
         raise ScenarioError(str(exc)) from None
     expect = data.get("expect")
-    if expect is not None and expect not in STATUSES:
-        raise ScenarioError(f"{where}: expect must be one of {list(STATUSES)}, got {expect!r}")
+    statuses = WALK_STATUSES if walking else STATUSES
+    if expect is not None and expect not in statuses:
+        raise ScenarioError(f"{where}: expect must be one of {list(statuses)}, got {expect!r}")
     timeout = positive_seconds(data.get("timeout_s", default_timeout), f"{where}: timeout_s")
-    return ScenarioTarget(spec, dict(data), timeout, expect)
+    return ScenarioTarget(spec, dict(data), timeout, expect, walk)
 
 
 def _check_scene(scene: Any, where: str) -> set[str]:
@@ -128,6 +144,12 @@ def _check_scene(scene: Any, where: str) -> set[str]:
 
 def _check_objects(targets: tuple[ScenarioTarget, ...], names: set[str], where: str) -> None:
     for i, target in enumerate(targets):
+        if target.walk is not None:
+            name = target.walk.object
+            if name and name not in names and target.expect != "no_path":
+                raise ScenarioError(f"{where}[{i}]: walk_to_object {name!r} is not in the "
+                                    f"scenario's scene (it has: {', '.join(sorted(names))})")
+            continue
         name = target.spec.object
         if target.spec.kind == "object" and name not in names and target.expect != "invalid":
             raise ScenarioError(f"{where}[{i}]: object {name!r} is not in the scenario's scene "
