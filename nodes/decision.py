@@ -15,6 +15,9 @@ Modes (parameter ``mode``):
   participant at the joints sent to it, and asks for frames of that world revision or later
   (``AttentionRequest.revision``), so the agent never looks at a participant from an image
   taken before she turned.
+- ``tour``: walks a route round the scene (goals on ``/navigation/goal``, following
+  ``/body/odometry`` and ``/navigation/state``) and looks at, and recognizes, each object as
+  it comes into view (:mod:`cambio.decision.tour`).
 
 The scene is the environment's alone: every mode takes the objects, the avatars and their
 poses from the latest ``/env/scene``, so a live scene change (``cambio param set environment
@@ -56,6 +59,7 @@ import numpy as np
 from cambio import messages as m
 from cambio.decision import AssociativeMemory, Attempt
 from cambio.decision.meeting import face_toward
+from cambio.decision.tour import Tour
 from cambio.kinematics import JOINT_NAMES, HeadDescription, tilt_pose
 from cambio.messages import topics
 from cambio.render.scene import AvatarSpec
@@ -76,15 +80,18 @@ class DecisionNode(Node):
     PUBLISHES = (Pub(topics.ATTENTION_REQUEST, m.AttentionRequest),
                  Pub(topics.RECOGNITION, m.Recognition),
                  Pub(topics.avatar_joint_states("*"), m.JointState,
-                     when="in meeting mode, one per participant"))
+                     when="in meeting mode, one per participant"),
+                 Pub(topics.NAVIGATION_GOAL, m.NavigationGoal, when="in tour mode"))
     SUBSCRIBES = (Sub(topics.SCENE, m.Scene, Latest(1)), Sub(topics.GAZE_STATE, m.GazeState),
                   Sub(topics.FEATURES, m.Features, Latest(1)),
-                  Sub(topics.JOINT_STATES, m.JointState, Latest(1), when="in meeting mode"))
+                  Sub(topics.JOINT_STATES, m.JointState, Latest(1), when="in meeting mode"),
+                  Sub(topics.BODY_ODOMETRY, m.BodyOdometry, Latest(1), when="in tour mode"),
+                  Sub(topics.NAVIGATION_STATE, m.NavigationState, when="in tour mode"))
     """Where to look next and recognition (see the module docstring)."""
 
     PARAMS = (
         Param("mode", str, "scan", "what to look at",
-              choices=("idle", "scan", "sequence", "meeting")),
+              choices=("idle", "scan", "sequence", "meeting", "tour")),
         Param("sequence", list, [], "object names for mode sequence"),
         Param("dwell_s", float, 1.5, "seconds to keep looking after a fixation", min=0.0),
         Param("timeout_s", float, 5.0, "seconds to wait for a request's answer, and then for "
@@ -129,8 +136,11 @@ class DecisionNode(Node):
         self._agent_joints: dict[str, float] = dict.fromkeys(JOINT_NAMES, 0.0)
         self._sent: dict[str, tuple[np.ndarray, float]] = {}
         self._joints_sub = False
+        self.tour: Tour | None = None
         if self.params["mode"] == "meeting":
             self._start_meeting()
+        if self.params["mode"] == "tour":
+            self._start_tour()
         self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
         self.subscribe(topics.GAZE_STATE, m.GazeState, self.on_state, queue=KeepAll())
         self.subscribe(topics.FEATURES, m.Features, self.on_features, queue=Latest(1))
@@ -141,6 +151,8 @@ class DecisionNode(Node):
             setattr(self.memory, name, value)
         elif name == "mode" and value == "meeting":
             self._start_meeting()
+        elif name == "mode" and value == "tour":
+            self._start_tour()
 
     def on_shutdown(self) -> None:
         if self._unsaved:
@@ -176,6 +188,8 @@ class DecisionNode(Node):
     def on_scene(self, msg: m.Scene) -> None:
         self.scene = msg
         self.scene_objects = [o for o in msg.objects if o.shape != "plane"]
+        if self.tour is not None:
+            self.tour.on_scene(msg)
         try:
             participants = avatars(msg)
         except ValueError as exc:
@@ -249,12 +263,19 @@ class DecisionNode(Node):
             return [str(name) for name in self.params["sequence"]]
         if mode == "meeting":
             return [o.name for o in self.scene_objects if o.shape == "avatar"]
+        if mode == "tour" and self.tour is not None:
+            name = self.tour.next_object()
+            return [] if name is None else [name]
         return []
 
     def tick(self) -> None:
         now = time.monotonic()
         if self.params["mode"] == "meeting" and self.params["participants_look"]:
             self.turn_participants(now)
+        if self.params["mode"] == "tour" and self.tour is not None:
+            goal = self.tour.next_goal(now)
+            if goal is not None:
+                self.publish(topics.NAVIGATION_GOAL, goal)
         if self.waiting_since is not None:
             if now - self.waiting_since < self.params["timeout_s"]:
                 return
@@ -279,6 +300,22 @@ class DecisionNode(Node):
         self.publish(topics.ATTENTION_REQUEST, m.AttentionRequest(
             kind="object", object=self.current, request_id=self.request_id, revision=revision))
         self.waiting_since = now
+        if self.tour is not None:
+            self.tour.mark(self.current)
+
+    # --- tour ------------------------------------------------------------------------------
+
+    def _start_tour(self) -> None:
+        """Follow the body and the navigation states, and walk the route (once)."""
+        if self.tour is None:
+            self.tour = Tour()
+            self.advertise(topics.NAVIGATION_GOAL, m.NavigationGoal)
+            self.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self.tour.on_odometry,
+                           queue=Latest(1))
+            self.subscribe(topics.NAVIGATION_STATE, m.NavigationState, self.tour.on_state,
+                           queue=KeepAll())
+            if self.scene is not None:
+                self.tour.on_scene(self.scene)
 
     # --- meeting ---------------------------------------------------------------------------
 

@@ -149,6 +149,23 @@ class OccupancyGrid:
         ij = self._cells(pts)
         return not bool(self.blocked[ij[:, 0], ij[:, 1]].any())
 
+    def reachable(self, x: float, y: float) -> np.ndarray:
+        """The free cells connected (4-neighbours) to the cell of (x, y): a bool mask (all
+        False when that cell is blocked)."""
+        free = ~self.blocked
+        out = np.zeros(self.shape, dtype=bool)
+        out[self.cell(x, y, clip=True)] = free[self.cell(x, y, clip=True)]
+        while True:
+            grown = out.copy()
+            grown[1:] |= out[:-1]
+            grown[:-1] |= out[1:]
+            grown[:, 1:] |= out[:, :-1]
+            grown[:, :-1] |= out[:, 1:]
+            grown &= free
+            if np.array_equal(grown, out):
+                return out
+            out = grown
+
     def copy(self) -> OccupancyGrid:
         out = object.__new__(OccupancyGrid)
         out.__dict__.update(self.__dict__)
