@@ -12,7 +12,7 @@ from cambio.scenario import RunResult, TargetResult
 JOINTS = {"neck_pan": 0.1, "neck_tilt": -0.05, "eye_tilt": 0.02, "left_eye_pan": -0.03,
           "right_eye_pan": 0.04}
 FIELDS = ["target", "request_id", "status", "reason", "target_world", "joints", "eye_error_deg",
-          "center_offset_px", "settle_time_s", "moved"]
+          "center_offset_px", "settle_time_s", "moved", "body"]
 
 
 def _fixated(**changes) -> TargetResult:
@@ -21,7 +21,7 @@ def _fixated(**changes) -> TargetResult:
         target_world=[1.0, 0.2, 0.1], joints=JOINTS,
         eye_error_deg={"left": 0.01, "right": 0.02},
         center_offset_px={"left": 0.5, "right": None}, settle_time_s=0.4321,
-        moved=["neck_pan", "left_eye_pan"])
+        moved=["neck_pan", "left_eye_pan"], body=[0.5, -1.0, 1.25])
     return dataclasses.replace(base, **changes)
 
 
@@ -32,7 +32,7 @@ def test_a_result_writes_every_field_under_its_name_in_order() -> None:
                    "status": "fixated", "reason": "", "target_world": [1.0, 0.2, 0.1],
                    "joints": JOINTS, "eye_error_deg": {"left": 0.01, "right": 0.02},
                    "center_offset_px": {"left": 0.5, "right": None}, "settle_time_s": 0.4321,
-                   "moved": ["neck_pan", "left_eye_pan"]}
+                   "moved": ["neck_pan", "left_eye_pan"], "body": [0.5, -1.0, 1.25]}
 
 
 def test_a_result_without_a_point_writes_nulls() -> None:
@@ -42,7 +42,8 @@ def test_a_result_without_a_point_writes_nulls() -> None:
     assert json.loads(text) == {
         "target": {"object": "cup"}, "request_id": 18, "status": "timeout",
         "reason": "no final /gaze/state within 5 s", "target_world": None, "joints": JOINTS,
-        "eye_error_deg": None, "center_offset_px": None, "settle_time_s": None, "moved": []}
+        "eye_error_deg": None, "center_offset_px": None, "settle_time_s": None, "moved": [],
+        "body": None}
     assert '"target_world": null' in text and '"moved": []' in text
 
 

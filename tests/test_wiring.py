@@ -19,12 +19,13 @@ ROOT = Path(__file__).resolve().parent.parent
 
 FED_FROM_OUTSIDE = {
     "/demo/say": "told from the command line: cambio topic pub /demo/say '{value: 1}'",
+    "/env/body/depth": "the environment's body camera, which this branch's environment lacks",
 }
 """Topics a packaged graph subscribes to that no node of it publishes, and who feeds them."""
 
 COMPLETE_GRAPHS = (("default", {}), ("default", {"viewer": "false", "decision_mode": "idle"}),
                    ("default", {"record": "run.mcap"}), ("meeting", {}), ("dynamixel", {}),
-                   ("demo", {}))
+                   ("tour", {}), ("demo", {}))
 """Packaged launch files that are a whole graph (the others are parts that these include)."""
 
 
