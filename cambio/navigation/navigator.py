@@ -23,7 +23,7 @@ from .body import BodyState, WalkLimits, body_intersects, wrap
 from .follower import Follower, Tolerance
 from .footprint import VERTICAL_PLANE_MAX_NZ, Footprint, footprint, footprints
 from .grid import DEFAULT_RESOLUTION_M, Bounds, OccupancyGrid, scene_bounds
-from .planner import Plan, path_length, plan
+from .planner import Plan, nearest_free, path_length, plan
 
 SEEN = "an obstacle seen by the body camera"
 OBJECT_DISTANCE_STEP_M = 0.1
@@ -188,15 +188,24 @@ class Navigator:
         d = goal.distance if goal.distance > 0 else self.config.object_distance
         if not math.isfinite(d) or d > 100.0:
             return (0.0, 0.0, None), f"distance {goal.distance!r} m is not a usable stand-off"
+        room = self.work.reachable(*self._free_start(s))
         for extra in np.arange(0.0, OBJECT_DISTANCE_EXTRA_M + 1e-9, OBJECT_DISTANCE_STEP_M):
             for p in standoff_points(fp, d + extra, s.position):
-                if self.work.bounds.contains(*p) and self.work.blocker(*p) is None and \
-                        plan(self.work, s.position, p).found:
+                if self.work.bounds.contains(*p) and room[self.work.cell(*p)]:
                     yaw = math.atan2(fp.center[1] - p[1], fp.center[0] - p[0])
                     return (float(p[0]), float(p[1]), yaw), ""
         return (0.0, 0.0, None), (f"no free place to stand {d:g}–"
                                   f"{d + OBJECT_DISTANCE_EXTRA_M:g} m from {goal.object!r} "
                                   "that a path reaches")
+
+    def _free_start(self, s: BodyState) -> tuple[float, float]:
+        """Where the body's paths begin: where it stands or, within its clearance of
+        something, the nearest free cell (as the planner does)."""
+        cell = self.work.cell(s.x, s.y, clip=True)
+        if not self.work.blocked[cell]:
+            return s.x, s.y
+        escape = nearest_free(self.work, cell)
+        return (s.x, s.y) if escape is None else tuple(self.work.center(*escape))
 
     def _start(self, s: BodyState, now: float, target: tuple) -> list[m.NavigationState]:
         result = plan(self.work, s.position, target[:2])

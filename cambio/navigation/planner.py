@@ -56,7 +56,7 @@ def plan(grid: OccupancyGrid, start: Sequence[float], goal: Sequence[float]) -> 
     begin = grid.cell(sx, sy, clip=True)
     head = [[sx, sy]]
     if grid.blocked[begin]:
-        escape = _nearest_free(grid, begin)
+        escape = nearest_free(grid, begin)
         if escape is None:
             return Plan([], f"the body at ({sx:.2f}, {sy:.2f}) is boxed in by "
                             f"{grid.blocker(sx, sy)!r}: no free place within "
@@ -117,7 +117,8 @@ def _walk_back(parent: dict, cur: tuple[int, int]) -> list[tuple[int, int]]:
     return out[::-1]
 
 
-def _nearest_free(grid: OccupancyGrid, cell: tuple[int, int]) -> tuple[int, int] | None:
+def nearest_free(grid: OccupancyGrid, cell: tuple[int, int]) -> tuple[int, int] | None:
+    """The free cell nearest ``cell`` within :data:`START_ESCAPE_M`, or None."""
     r = math.ceil(START_ESCAPE_M / grid.resolution)
     i0, j0 = cell
     best, best_d = None, math.inf
