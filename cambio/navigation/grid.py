@@ -68,10 +68,13 @@ class OccupancyGrid:
     def blocked(self) -> np.ndarray:
         return self.owner >= 0
 
-    def centers(self) -> np.ndarray:
-        """Cell centres (nx, ny, 2), m."""
-        xs = self.bounds.xmin + (np.arange(self.shape[0]) + 0.5) * self.resolution
-        ys = self.bounds.ymin + (np.arange(self.shape[1]) + 0.5) * self.resolution
+    def centers(self, i0: int = 0, j0: int = 0, i1: int | None = None, j1: int | None = None
+                ) -> np.ndarray:
+        """Centres (m) of the cells [i0, i1) × [j0, j1) (default: all), shape (ni, nj, 2)."""
+        i1 = self.shape[0] if i1 is None else i1
+        j1 = self.shape[1] if j1 is None else j1
+        xs = self.bounds.xmin + (np.arange(i0, i1) + 0.5) * self.resolution
+        ys = self.bounds.ymin + (np.arange(j0, j1) + 0.5) * self.resolution
         return np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1)
 
     def add(self, fp: Footprint) -> None:
@@ -80,7 +83,7 @@ class OccupancyGrid:
         lo = (fp.center if fp.polygon is None else fp.polygon.min(axis=0)) - reach - self.inflation
         hi = (fp.center if fp.polygon is None else fp.polygon.max(axis=0)) + reach + self.inflation
         (i0, j0), (i1, j1) = self.cell(*lo, clip=True), self.cell(*hi, clip=True)
-        window = self.centers()[i0:i1 + 1, j0:j1 + 1]
+        window = self.centers(i0, j0, i1 + 1, j1 + 1)
         hit = fp.distance(window) < self.inflation + 1e-9
         if not hit.any():
             return
