@@ -146,6 +146,8 @@ def test_walk_to_an_object_stops_at_the_distance_from_its_surface_facing_it():
     (dict(kind="object", object="unicorn"), "no object named 'unicorn'"),
     (dict(kind="object", object="floor"), "floor-like"),
     (dict(kind="object", object="box", distance=math.inf), "stand-off"),
+    (dict(kind="object", object="box", distance=-0.5), "stand-off"),
+    (dict(kind="object", object="box", distance=1e300), "stand-off"),
     (dict(kind="teleport"), "unknown goal kind"),
 ])
 def test_bad_goals_end_no_path_with_the_reason(goal, words):
@@ -178,6 +180,24 @@ def test_a_path_keeps_the_inflated_clearance_and_a_new_goal_preempts():
                           body.state, 0.1)
     assert (states[0].phase, states[0].goal_id) == ("blocked", 1)
     assert "preempted by goal 2" in states[0].reason
+
+
+def test_a_stop_goal_stops_the_walk_where_it_is():
+    nav, body = navigator(ROOM, (0.0, 0.0, 0.0))
+    nav.set_goal(m.NavigationGoal(kind="point", point=[-1.5, 0.0], goal_id=1), body.state, 0.0)
+    t = 0.0
+    while t < 3.0:
+        v, w, _ = nav.step(body.state, t, body.bumped)
+        body.step(v, w, DT)
+        t += DT
+    states = nav.set_goal(m.NavigationGoal(kind="stop", goal_id=2), body.state, t)
+    assert [(s.phase, s.goal_id) for s in states] == [("blocked", 1), ("idle", 2)]
+    assert "preempted by goal 2" in states[0].reason
+    for _ in range(200):
+        v, w, _ = nav.step(body.state, t, body.bumped)
+        assert (v, w) == (0.0, 0.0)
+        body.step(v, w, DT)
+    assert body.state.v == 0.0 and body.state.w == 0.0
 
 
 def test_the_grid_refuses_maps_it_cannot_hold():

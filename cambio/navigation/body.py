@@ -96,6 +96,10 @@ class SimBody:
             if math.isfinite(w_cmd) else 0.0
         v = s.v + max(-lim.max_accel * dt, min(lim.max_accel * dt, v_want - s.v))
         w = s.w + max(-lim.max_turn_accel * dt, min(lim.max_turn_accel * dt, w_want - s.w))
+        if v == 0.0 and w == 0.0:  # standing: nothing to integrate or collide
+            self.bumped = None
+            self.state = BodyState(s.x, s.y, s.yaw, 0.0, 0.0)
+            return self.state
         mid = s.yaw + 0.5 * w * dt  # midpoint heading: exact for a constant turn to 2nd order
         x, y = s.x + v * dt * math.cos(mid), s.y + v * dt * math.sin(mid)
         self.bumped = None

@@ -185,9 +185,10 @@ class Navigator:
         if fp is None:
             return (0.0, 0.0, None), (f"{goal.object!r} is a floor-like plane: there is "
                                       "nothing to walk up to")
-        d = goal.distance if goal.distance > 0 else self.config.object_distance
-        if not math.isfinite(d) or d > 100.0:
-            return (0.0, 0.0, None), f"distance {goal.distance!r} m is not a usable stand-off"
+        if not (math.isfinite(goal.distance) and 0.0 <= goal.distance <= 100.0):
+            return (0.0, 0.0, None), (f"distance {goal.distance!r} m is not a usable stand-off "
+                                      "(0 to 100 m; 0: the default)")
+        d = goal.distance or self.config.object_distance
         room = self.work.reachable(*self._free_start(s))
         for extra in np.arange(0.0, OBJECT_DISTANCE_EXTRA_M + 1e-9, OBJECT_DISTANCE_STEP_M):
             for p in standoff_points(fp, d + extra, s.position):
