@@ -16,7 +16,7 @@ import numpy as np
 
 from cambio.messages.navigation import MAX_BODY_SPEED_M_S
 
-from .footprint import Footprint
+from .footprint import Footprint, Point
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,7 +64,7 @@ def wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def body_intersects(position: Sequence[float], radius: float,
+def body_intersects(position: Point, radius: float,
                     obstacles: Sequence[Footprint]) -> Footprint | None:
     """The first footprint that a body disc of ``radius`` at ``position`` overlaps, or None."""
     p = np.asarray(position, dtype=float)
@@ -78,7 +78,7 @@ class SimBody:
     """A body at ``start`` = (x, y, yaw) of ``radius`` (m) among ``obstacles`` (every object
     of the world, mapped or not: what it would walk into)."""
 
-    def __init__(self, start: Sequence[float], limits: WalkLimits, radius: float,
+    def __init__(self, start: Point, limits: WalkLimits, radius: float,
                  obstacles: Sequence[Footprint] = ()):
         x, y, yaw = (float(v) for v in start)
         if not all(math.isfinite(v) for v in (x, y, yaw)):

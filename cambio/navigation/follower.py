@@ -61,7 +61,7 @@ class Follower:
 
     def done(self, s: BodyState) -> bool:
         """At the goal, turned and standing still."""
-        return (self.at_goal and np.linalg.norm(self.goal - s.position) <= 2 * self.tol.position
+        return bool(self.at_goal and np.linalg.norm(self.goal - s.position) <= 2 * self.tol.position
                 and (self.yaw is None or abs(wrap(self.yaw - s.yaw)) <= self.tol.yaw)
                 and abs(s.v) < 1e-3 and abs(s.w) < 1e-2)
 

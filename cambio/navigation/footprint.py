@@ -17,6 +17,9 @@ import numpy as np
 
 from cambio import messages as m
 
+Point = Sequence[float] | np.ndarray
+"""A ground point or pose given as numbers: [x, y] (m), or [x, y, yaw]."""
+
 AVATAR_RADIUS_M = 0.25
 """The footprint of another agent (shape ``avatar``): a disc this wide about its neck pivot,
 covering its torso and its head turned any way."""

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .footprint import Footprint
+from .footprint import Footprint, Point
 
 DEFAULT_RESOLUTION_M = 0.05
 BOUNDS_MARGIN_M = 1.0
@@ -144,7 +144,7 @@ class OccupancyGrid:
         k = int(self.owner[i, j])
         return None if k < 0 else self.names[k]
 
-    def segment_free(self, a: Sequence[float], b: Sequence[float]) -> bool:
+    def segment_free(self, a: Point, b: Point) -> bool:
         """Whether every cell along the segment a → b (m) is free (sampled at a quarter cell)."""
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
         n = max(2, math.ceil(np.linalg.norm(b - a) / (self.resolution / 4.0)) + 1)
@@ -177,7 +177,7 @@ class OccupancyGrid:
 
 
 def scene_bounds(footprints: Sequence[Footprint], floors: Sequence[Bounds],
-                 start: Sequence[float]) -> Bounds:
+                 start: Point) -> Bounds:
     """The map's extent: the union of the floors when there are any (the body walks on them),
     else every footprint and the start with :data:`BOUNDS_MARGIN_M` around."""
     if floors:

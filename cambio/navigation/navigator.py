@@ -21,7 +21,7 @@ from cambio.messages.navigation import GoalKind, NavigationPhase
 from .avoidance import Sight
 from .body import BodyState, WalkLimits, body_intersects, wrap
 from .follower import Follower, Tolerance
-from .footprint import VERTICAL_PLANE_MAX_NZ, Footprint, footprint, footprints
+from .footprint import VERTICAL_PLANE_MAX_NZ, Footprint, Point, footprint, footprints
 from .grid import DEFAULT_RESOLUTION_M, Bounds, OccupancyGrid, scene_bounds
 from .planner import Plan, nearest_free, path_length, plan
 
@@ -77,8 +77,10 @@ class Navigator:
         self.config = config
         self.objects: dict[str, m.SceneObject] = {}
         self.footprints: list[Footprint] = []  # every object's, mapped or not
-        self.map: OccupancyGrid | None = None  # the global map
-        self.work: OccupancyGrid | None = None  # the global map plus what was seen
+        self.map = OccupancyGrid(Bounds(0.0, 0.0, 1.0, 1.0), [], 0.0)  # the global map
+        self.work = self.map  # the global map plus what was seen
+        self.has_map = False  # until set_scene
+        self.floor_z = -math.inf
         self.goal: m.NavigationGoal | None = None
         self.goal_point: list[float] | None = None
         self.follower: Follower | None = None
@@ -88,7 +90,7 @@ class Navigator:
 
     # --- the world ----------------------------------------------------------------------
 
-    def set_scene(self, objects: Sequence[m.SceneObject], start: Sequence[float]) -> None:
+    def set_scene(self, objects: Sequence[m.SceneObject], start: Point) -> None:
         """Build the map from a scene's objects (a new scene: what was seen is forgotten);
         ValueError naming an unusable object."""
         c = self.config
@@ -98,13 +100,14 @@ class Navigator:
         bounds = scene_bounds(mapped, floor_extents(objects), start)
         self.map = OccupancyGrid(bounds, mapped, c.radius + c.clearance, c.resolution)
         self.work = self.map.copy()
+        self.has_map = True
         self.floor_z = floor_height(objects)
 
     def observe(self, sight: Sight, id_names: dict[int, str], s: BodyState, now: float
                 ) -> list[m.NavigationState]:
         """Put what a depth image shows onto the working map; replan when it crosses the
         path. The states to publish."""
-        if self.work is None or len(sight.points) == 0:
+        if not self.has_map or len(sight.points) == 0:
             return []
         added = []
         for ident in np.unique(sight.ids):
@@ -112,12 +115,11 @@ class Navigator:
             label = f"{name!r} ({SEEN})" if name else SEEN
             if self.work.block_points(sight.points[sight.ids == ident], label):
                 added.append(label)
-        if not added or self.follower is None or self._path_free(s):
+        if not added or self.follower is None or self._path_free(self.follower, s):
             return []
         return self._replan(s, now, f"{', '.join(added)} in the way: planning around it")
 
-    def _path_free(self, s: BodyState) -> bool:
-        f = self.follower
+    def _path_free(self, f: Follower, s: BodyState) -> bool:
         legs = [s.position.tolist(), *f.path[f.leg + 1:].tolist()]
         return all(self.work.segment_free(a, b) for a, b in zip(legs, legs[1:], strict=False))
 
@@ -147,7 +149,7 @@ class Navigator:
     def _resolve(self, goal: m.NavigationGoal, s: BodyState
                  ) -> tuple[tuple[float, float, float | None], str]:
         """(x, y, yaw or None) to walk to, or a reason why there is none."""
-        if self.work is None:
+        if not self.has_map:
             return (0.0, 0.0, None), "no map yet: /env/scene has not arrived"
         if goal.kind == GoalKind.POINT:
             return self._point_goal(goal)
@@ -222,6 +224,8 @@ class Navigator:
                                                     f"{result.length:.2f} m", s)]
 
     def _replan(self, s: BodyState, now: float, why: str) -> list[m.NavigationState]:
+        if self.follower is None or self.goal_point is None:
+            return []
         yaw = self.follower.yaw
         out = [self._state(NavigationPhase.PLANNING, why, s)]
         result = plan(self.work, s.position, self.goal_point)
@@ -285,7 +289,7 @@ class Navigator:
             distance_left=0.0 if f is None or s is None else f.remaining(s))
 
 
-def standoff_points(fp: Footprint, distance: float, near: Sequence[float]) -> list[np.ndarray]:
+def standoff_points(fp: Footprint, distance: float, near: Point) -> list[np.ndarray]:
     """Points ``distance`` m from footprint ``fp`` in :data:`OBJECT_DIRECTIONS` directions
     about its centre, nearest to ``near`` first."""
     angles = np.linspace(0.0, 2.0 * math.pi, OBJECT_DIRECTIONS, endpoint=False)
@@ -303,7 +307,7 @@ def standoff_points(fp: Footprint, distance: float, near: Sequence[float]) -> li
     return [pts[i] for i in order]
 
 
-def _xy(p: Sequence[float]) -> str:
+def _xy(p: Point) -> str:
     return f"({p[0]:.2f}, {p[1]:.2f})"
 
 

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .footprint import Point
 from .grid import OccupancyGrid
 
 START_ESCAPE_M = 0.5
@@ -36,7 +37,7 @@ class Plan:
         return path_length(self.path)
 
 
-def path_length(path: Sequence[Sequence[float]]) -> float:
+def path_length(path: Sequence[Point]) -> float:
     """Length (m) of a polyline."""
     if len(path) < 2:
         return 0.0
@@ -44,7 +45,7 @@ def path_length(path: Sequence[Sequence[float]]) -> float:
     return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
 
 
-def plan(grid: OccupancyGrid, start: Sequence[float], goal: Sequence[float]) -> Plan:
+def plan(grid: OccupancyGrid, start: Point, goal: Point) -> Plan:
     """The shortest free path from ``start`` to ``goal`` ([x, y] m), smoothed."""
     sx, sy, gx, gy = (float(v) for v in (*start[:2], *goal[:2]))
     if not grid.bounds.contains(gx, gy):

@@ -29,7 +29,7 @@ from .graph import free_endpoint, graph_env, start_graph
 from .observer import Observer
 from .result import TargetResult
 from .schema import Scenario, ScenarioError, ScenarioTarget
-from .walking import walk
+from .walking import WalkSpec, walk
 
 SCENE_ONLY = ("scene", "vergence_source")  # meaningless for a graph without them
 # a joint moved when it changed by more than twice its motion-done threshold: less is the
@@ -74,10 +74,13 @@ def run_target(client: GraphClient, seen: Observer, head: HeadDescription,
                target: ScenarioTarget, direct: bool) -> TargetResult:
     """Send one target, wait for its outcome, and describe it."""
     if target.walk is not None:
-        return run_walk(client, seen, target)
+        return run_walk(client, seen, target, target.walk)
+    if target.spec is None:
+        raise ScenarioError("a target with neither a gaze request nor a walk")
+    spec = target.spec
     before = seen.position()
     rid = new_request_id()
-    topic, msg = request_message(target.spec, rid, direct)
+    topic, msg = request_message(spec, rid, direct)
     state, elapsed = send_and_wait(client, topic, msg, rid, target.timeout_s)
     client.spin_once(0.0)
     after = seen.position()
@@ -85,7 +88,7 @@ def run_target(client: GraphClient, seen: Observer, head: HeadDescription,
     reason = state.reason if state is not None else \
         f"no final /gaze/state within {target.timeout_s:g} s"
     point = state.target if state is not None and state.target is not None else (
-        list(target.spec.world) if target.spec.kind == "world" else None)
+        list(spec.world) if spec.world is not None else None)
     eye_error = offsets = None
     if point is not None:
         try:
@@ -104,10 +107,11 @@ def run_target(client: GraphClient, seen: Observer, head: HeadDescription,
         expect=target.expect, body=seen.body())
 
 
-def run_walk(client: GraphClient, seen: Observer, target: ScenarioTarget) -> TargetResult:
-    """Send one walk target, wait for its outcome, and describe it."""
+def run_walk(client: GraphClient, seen: Observer, target: ScenarioTarget, spec: WalkSpec
+             ) -> TargetResult:
+    """Send one walk target (``spec``), wait for its outcome, and describe it."""
     before = seen.position()
-    out = walk(client, target.walk, target.timeout_s)
+    out = walk(client, spec, target.timeout_s)
     after = seen.position()
     state = out.state
     return TargetResult(

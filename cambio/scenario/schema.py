@@ -39,7 +39,9 @@ class ScenarioTarget:
     walk: WalkSpec | None = None
 
     def describe(self) -> str:
-        return self.spec.describe() if self.walk is None else self.walk.describe()
+        if self.walk is not None:
+            return self.walk.describe()
+        return self.spec.describe() if self.spec is not None else "nothing"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,6 +151,8 @@ def _check_objects(targets: tuple[ScenarioTarget, ...], names: set[str], where: 
             if name and name not in names and target.expect != "no_path":
                 raise ScenarioError(f"{where}[{i}]: walk_to_object {name!r} is not in the "
                                     f"scenario's scene (it has: {', '.join(sorted(names))})")
+            continue
+        if target.spec is None:
             continue
         name = target.spec.object
         if target.spec.kind == "object" and name not in names and target.expect != "invalid":
