@@ -16,8 +16,6 @@ from .grid import OccupancyGrid
 START_ESCAPE_M = 0.5
 """A start in a blocked cell (the body within its clearance of something) is walked out of
 to the nearest free cell this close."""
-_STEPS = [(di, dj, math.hypot(di, dj)) for di in (-1, 0, 1) for dj in (-1, 0, 1)
-          if di or dj]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,46 +73,56 @@ def plan(grid: OccupancyGrid, start: Point, goal: Point) -> Plan:
 def astar(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
           ) -> list[tuple[int, int]] | None:
     """The cells of a shortest 8-connected path over the free cells of ``blocked`` (a diagonal
-    step only between two free side cells: no corner cutting), or None."""
+    step only between two free side cells: no corner cutting), or None.
+
+    Cells are flat indices into the grid padded with one blocked cell all round (no bounds
+    checks in the loop); costs and parents are flat lists; the heuristic is the octile
+    distance."""
     nx, ny = blocked.shape
-    free = ~blocked
-    gi, gj = goal
-    cost = {start: 0.0}
-    parent: dict[tuple[int, int], tuple[int, int]] = {}
-    frontier = [(_octile(start, goal), 0.0, start)]
-    closed: set[tuple[int, int]] = set()
+    w = ny + 2
+    padded = np.zeros((nx + 2, w), dtype=bool)
+    padded[1:-1, 1:-1] = ~blocked
+    free = padded.reshape(-1).tolist()
+    s = (start[0] + 1) * w + start[1] + 1
+    g = (goal[0] + 1) * w + goal[1] + 1
+    if not (free[s] and free[g]):
+        return None
+    gi, gj = divmod(g, w)
+    diag, k = math.sqrt(2.0), math.sqrt(2.0) - 1.0
+    sides = (w, -w, 1, -1)
+    corners = ((w + 1, w, 1), (w - 1, w, -1), (-w + 1, -w, 1), (-w - 1, -w, -1))
+    cost = [math.inf] * len(free)
+    parent = [-1] * len(free)
+    closed = bytearray(len(free))
+    cost[s] = 0.0
+    frontier = [(0.0, s)]
     while frontier:
-        _, g, cur = heapq.heappop(frontier)
-        if cur == goal:
-            return _walk_back(parent, cur)
-        if cur in closed:
+        _, cur = heapq.heappop(frontier)
+        if cur == g:
+            return _walk_back(parent, cur, w)
+        if closed[cur]:
             continue
-        closed.add(cur)
-        ci, cj = cur
-        for di, dj, step in _STEPS:
-            i, j = ci + di, cj + dj
-            if not (0 <= i < nx and 0 <= j < ny) or not free[i, j]:
-                continue
-            if di and dj and not (free[ci + di, cj] and free[ci, cj + dj]):
-                continue
-            new = g + step
-            if new < cost.get((i, j), math.inf):
-                cost[(i, j)] = new
-                parent[(i, j)] = cur
-                heapq.heappush(frontier, (new + _octile((i, j), goal), new, (i, j)))
+        closed[cur] = 1
+        base = cost[cur]
+        steps = [(cur + d, 1.0) for d in sides if free[cur + d]]
+        steps += [(cur + d, diag) for d, a, b in corners
+                  if free[cur + d] and free[cur + a] and free[cur + b]]
+        for nxt, step in steps:
+            new = base + step
+            if new < cost[nxt]:
+                cost[nxt], parent[nxt] = new, cur
+                ni, nj = divmod(nxt, w)
+                dx, dy = abs(ni - gi), abs(nj - gj)
+                heapq.heappush(frontier, (new + (dx + k * dy if dx > dy else dy + k * dx), nxt))
     return None
 
 
-def _octile(a: tuple[int, int], b: tuple[int, int]) -> float:
-    dx, dy = abs(a[0] - b[0]), abs(a[1] - b[1])
-    return max(dx, dy) + (math.sqrt(2.0) - 1.0) * min(dx, dy)
-
-
-def _walk_back(parent: dict, cur: tuple[int, int]) -> list[tuple[int, int]]:
-    out = [cur]
-    while cur in parent:
+def _walk_back(parent: list[int], cur: int, w: int) -> list[tuple[int, int]]:
+    out = []
+    while cur >= 0:
+        i, j = divmod(cur, w)
+        out.append((i - 1, j - 1))
         cur = parent[cur]
-        out.append(cur)
     return out[::-1]
 
 
