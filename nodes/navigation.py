@@ -51,7 +51,7 @@ from cambio.navigation import (
 )
 from cambio.runtime import KeepAll, Latest, Node, Param, Pub, Sub
 
-BODY_DEPTH = topics.depth_topic("body")
+BODY_DEPTH = topics.depth_topic(topics.BODY_CAMERA)
 MAX_STEP_S = 0.05  # a late period is simulated as at most this long (no leaps through walls)
 
 

@@ -19,7 +19,6 @@ ROOT = Path(__file__).resolve().parent.parent
 
 FED_FROM_OUTSIDE = {
     "/demo/say": "told from the command line: cambio topic pub /demo/say '{value: 1}'",
-    "/env/body/depth": "the environment's body camera, which this branch's environment lacks",
 }
 """Topics a packaged graph subscribes to that no node of it publishes, and who feeds them."""
 

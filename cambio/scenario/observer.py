@@ -11,18 +11,22 @@ from cambio import messages as m
 from cambio.kinematics import joint_vector
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Latest
+from cambio.runtime.wiring import QueuePolicy
+
+LATEST = Latest(1)
 
 
 class Observer:
-    """The latest joint state, eye-camera intrinsics and body odometry seen on the graph."""
+    """The latest joint state, eye-camera intrinsics and body odometry seen on the graph.
+    ``joints_queue``: how joint states wait for the callback (a subclass that records every one
+    keeps all)."""
 
-    def __init__(self, client: GraphClient):
+    def __init__(self, client: GraphClient, joints_queue: QueuePolicy = LATEST):
         self.joints: m.JointState | None = None
         self.odometry: m.BodyOdometry | None = None
         self.intrinsics: dict[str, m.CameraInfo | None] = {"left": None, "right": None}
-        client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=Latest(1))
-        client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self._on_odometry,
-                         queue=Latest(1))
+        client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=joints_queue)
+        client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self._on_odometry, queue=LATEST)
         for eye in self.intrinsics:
             client.subscribe(topics.depth_topic(eye), m.Depth, self._camera(eye), queue=Latest(1))
 
