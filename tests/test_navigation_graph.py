@@ -6,9 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -21,7 +18,7 @@ from cambio.cli.gaze_request import wait_until_ready
 from cambio.cli.main import main
 from cambio.cli.walk_request import wait_until_navigation_ready
 from cambio.messages import topics
-from cambio.runtime import GraphClient
+from cambio.runtime import GraphClient, KeepAll
 from cambio.scenario import Observer, launch_assignments, load_scenario, run_target
 from tests.support.graph import REPO_ROOT, launched
 from tests.support.walking import box_distance
@@ -32,14 +29,17 @@ TABLE = ((1.1, 0.0), (0.45, 0.7))  # the default scene's table top: centre, half
 
 
 def body_graph(tmp_path: Path) -> Path:
-    """The environment (slow eye cameras, no overview), control and navigation."""
+    """The environment (small eye images at 10 Hz, and so the body camera's; no overview),
+    control and navigation."""
     path = tmp_path / "body.yaml"
     path.write_text(textwrap.dedent(f"""
         arguments:
           - {{name: body_start, default: "[0.0, 0.0, 0.0]"}}
+          - {{name: scene, default: ""}}
         include:
           - file: {REPO_ROOT / 'launch' / 'environment.yaml'}
-            arguments: {{rate_hz: 2.0, overview_rate_hz: 0, width: 64, height: 64}}
+            arguments: {{scene: $(arg scene), rate_hz: 10.0, overview_rate_hz: 0, width: 64,
+                        height: 64}}
           - file: {REPO_ROOT / 'launch' / 'control.yaml'}
           - file: {REPO_ROOT / 'launch' / 'navigation.yaml'}
             arguments: {{body_start: $(arg body_start), max_speed: 1.4}}
@@ -47,61 +47,75 @@ def body_graph(tmp_path: Path) -> Path:
     return path
 
 
-def cambio(*args: str, master: str | None = None, timeout: float = 90.0
-           ) -> subprocess.CompletedProcess:
-    env = dict(os.environ)
-    if master is not None:
-        env["CAMBIO_MASTER"] = master
-    return subprocess.run([sys.executable, "-m", "cambio.cli.main", *args], env=env, text=True,
-                          capture_output=True, timeout=timeout, cwd=REPO_ROOT)
-
-
+CRATE = {"name": "crate", "shape": "box", "size": [0.4, 0.6, 1.4], "position": [1.2, -1.3, -0.5],
+         "color": [0.8, 0.5, 0.2], "mapped": False}
+"""On the straight way of the second target, and not on the map: seen by the body camera."""
 SCENARIO = {
-    "body": {"start": [0.5, -1.0, 90]},
-    "timeout_s": 30,
+    "body": {"start": [0.2, -1.2, 0]},
+    "timeout_s": 40,
     "targets": [
-        {"world": [1.0, 0.2, 0.1], "expect": "fixated", "timeout_s": 10},
-        {"walk_to": [-0.6, -1.2], "yaw_deg": -90, "expect": "arrived"},
+        {"world": [1.0, -0.9, 0.1], "expect": "fixated", "timeout_s": 10},
+        {"walk_to": [2.4, -1.4], "yaw_deg": 150, "expect": "arrived"},
         {"walk_to_object": "table", "distance": 0.4, "expect": "arrived"},
         {"walk_to": [0.0, 2.9], "expect": "no_path"},
     ]}
 
 
-def test_scenario_walks_and_cambio_walk_through_the_real_graph(tmp_path: Path) -> None:
-    """One graph: a scenario file's targets (a gaze target, two walks and an unreachable
-    one) through the runner, then `cambio walk` and its exit codes."""
+class Track(Observer):
+    """Every odometry message, besides the latest."""
+
+    def __init__(self, client: GraphClient):
+        self.poses: list[tuple[float, float]] = []
+        super().__init__(client, odometry_queue=KeepAll())
+
+    def _on_odometry(self, msg: m.BodyOdometry) -> None:
+        self.poses.append((msg.x, msg.y))
+        super()._on_odometry(msg)
+
+
+def test_scenario_walks_and_cambio_walk_through_the_real_graph(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """One graph: a scenario file's targets (a gaze target, a walk round an unmapped crate, a
+    walk up to the table and an unreachable goal) through the runner, then `cambio walk` and
+    its exit codes."""
+    scene = yaml.safe_load((REPO_ROOT / "launch" / "scenes" / "default.yaml").read_text())
+    scene["objects"].append(CRATE)
     path = tmp_path / "walks.yaml"
-    path.write_text(yaml.safe_dump(SCENARIO))
+    path.write_text(yaml.safe_dump({**SCENARIO, "scene": scene}))
     scenario = load_scenario(path)
+    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(scene))
     launch = body_graph(tmp_path)
-    assignments = launch_assignments(scenario, str(launch), None)
-    assert "body_start:=[0.5, -1.0, 90.0]" in assignments
+    assignments = launch_assignments(scenario, str(launch), str(tmp_path / "scene.yaml"))
+    assert "body_start:=[0.2, -1.2, 0.0]" in assignments
     with launched(launch, dict(a.split(":=", 1) for a in assignments)) as graph:
         with GraphClient(master=graph.master) as client:
-            seen = Observer(client)
+            seen = Track(client)
             wait_until_ready(client, True, 60)
             wait_until_navigation_ready(client, 60)
             client.spin_for(0.2)
             results = [run_target(client, seen, scenario.head, t, True).to_json()
                        for t in scenario.targets]
         check_scenario_results(results)
+        track = np.array(seen.poses)
+        assert len(track) > 100
+        assert np.min(box_distance(track, (1.2, -1.3), (0.2, 0.3))) >= 0.25  # never touched
+        assert np.min(box_distance(track, *TABLE)) >= 0.25
 
-        ok = cambio("walk", "--to", "0.0", "-1.8", "--yaw-deg", "60", "--json",
-                    master=graph.master)
-        assert ok.returncode == 0, ok.stdout + ok.stderr
-        state = json.loads(ok.stdout)
-        assert state["phase"] == "arrived" and state["goal"] == [0.0, -1.8]
+        capsys.readouterr()
+        assert main(["walk", "--to", "2.3", "-0.6", "--yaw-deg", "60", "--json", "--master",
+                     graph.master]) == 0
+        state = json.loads(capsys.readouterr().out)
+        assert state["phase"] == "arrived" and state["goal"] == [2.3, -0.6]
         with GraphClient(master=graph.master) as c:
             odo = c.wait_for(topics.BODY_ODOMETRY, timeout=5, msg_type=m.BodyOdometry)
-        assert math.hypot(odo.x, odo.y + 1.8) <= 0.05
+        assert math.hypot(odo.x - 2.3, odo.y + 0.6) <= 0.05
         assert abs(math.remainder(odo.yaw - math.radians(60), 2 * math.pi)) <= math.radians(5)
         assert (odo.vx, odo.vy, odo.yaw_rate) == (0.0, 0.0, 0.0)  # standing
         assert state["body"] == pytest.approx([odo.x, odo.y, odo.yaw], abs=1e-9)
 
-        inside = cambio("walk", "--to", "1.1", "0.0", master=graph.master)
-        assert inside.returncode == 1
-        assert inside.stdout.startswith("walk to [1.1, 0]: no_path: goal (1.10, 0.00) is "
-                                        "inside 'table'"), inside.stdout
+        assert main(["walk", "--to", "1.1", "0.0", "--master", graph.master]) == 1
+        assert capsys.readouterr().out.startswith(
+            "walk to [1.1, 0]: no_path: goal (1.10, 0.00) is inside 'table'")
     assert main(["walk", "--object", "bob", "--master", graph.master, "--ready-timeout",
                  "1"]) == 3  # the graph is gone
 
@@ -111,12 +125,12 @@ def check_scenario_results(results: list[dict]) -> None:
         [r["reason"] for r in results]
     assert all(len(r["body"]) == 3 for r in results)  # every result carries the body
     x, y, yaw = results[0]["body"]  # the start pose
-    assert math.hypot(x - 0.5, y + 1.0) < 1e-6 and abs(yaw - math.pi / 2) < 1e-6
+    assert math.hypot(x - 0.2, y + 1.2) < 1e-6 and abs(yaw) < 1e-6
     x, y, yaw = results[1]["body"]
-    assert math.hypot(x + 0.6, y + 1.2) <= 0.05
-    assert abs(math.remainder(yaw + math.pi / 2, 2 * math.pi)) <= math.radians(5)
+    assert math.hypot(x - 2.4, y + 1.4) <= 0.05
+    assert abs(math.remainder(yaw - math.radians(150), 2 * math.pi)) <= math.radians(5)
     x, y, yaw = results[2]["body"]  # 0.4 m from the table's edge, facing its centre
-    assert abs(float(box_distance(np.array([x, y]), TABLE[0], TABLE[1])) - 0.4) <= 0.05
+    assert abs(float(box_distance(np.array([x, y]), *TABLE)) - 0.4) <= 0.05
     bearing = math.atan2(TABLE[0][1] - y, TABLE[0][0] - x)
     assert abs(math.remainder(bearing - yaw, 2 * math.pi)) <= math.radians(5)
     assert "'left_wall'" in results[3]["reason"]

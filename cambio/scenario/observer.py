@@ -18,15 +18,17 @@ LATEST = Latest(1)
 
 class Observer:
     """The latest joint state, eye-camera intrinsics and body odometry seen on the graph.
-    ``joints_queue``: how joint states wait for the callback (a subclass that records every one
-    keeps all)."""
+    ``joints_queue``, ``odometry_queue``: how joint states and odometry wait for the callbacks
+    (a subclass that records every one keeps all)."""
 
-    def __init__(self, client: GraphClient, joints_queue: QueuePolicy = LATEST):
+    def __init__(self, client: GraphClient, joints_queue: QueuePolicy = LATEST,
+                 odometry_queue: QueuePolicy = LATEST):
         self.joints: m.JointState | None = None
         self.odometry: m.BodyOdometry | None = None
         self.intrinsics: dict[str, m.CameraInfo | None] = {"left": None, "right": None}
         client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=joints_queue)
-        client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self._on_odometry, queue=LATEST)
+        client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self._on_odometry,
+                         queue=odometry_queue)
         for eye in self.intrinsics:
             client.subscribe(topics.depth_topic(eye), m.Depth, self._camera(eye), queue=Latest(1))
 
