@@ -26,7 +26,8 @@ Parameters ``start`` = [x, y, yaw_deg] place the body at start (m, degrees); a r
 node carries on from the pose its previous incarnation last published.
 
 Subscribes ``/env/scene`` (Scene, latest), ``/navigation/goal`` (NavigationGoal, keep all),
-``/env/body/depth`` (Depth, latest); publishes ``/body/odometry`` (BodyOdometry) and
+``/env/body/depth`` (Depth, latest; from the first goal on, so that a graph that never walks
+does not render the body camera); publishes ``/body/odometry`` (BodyOdometry) and
 ``/navigation/state`` (NavigationState).
 """
 
@@ -63,7 +64,7 @@ class NavigationNode(Node):
                  Pub(topics.NAVIGATION_STATE, m.NavigationState))
     SUBSCRIBES = (Sub(topics.SCENE, m.Scene, Latest(1)),
                   Sub(topics.NAVIGATION_GOAL, m.NavigationGoal, KeepAll()),
-                  Sub(BODY_DEPTH, m.Depth, Latest(1)))
+                  Sub(BODY_DEPTH, m.Depth, Latest(1), when="from the first goal on"))
     PARAMS = (
         Param("rate_hz", float, 100.0, "odometry and walking rate (Hz)", min=1.0, max=1000.0,
               live=False),
@@ -112,9 +113,9 @@ class NavigationNode(Node):
         self._last_tick = time.monotonic()
         self._next_state = 0.0
         self._depth_error_logged = -1e9
+        self._looking = False  # subscribed to the body camera (from the first goal on)
         self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
         self.subscribe(topics.NAVIGATION_GOAL, m.NavigationGoal, self.on_goal, queue=KeepAll())
-        self.subscribe(BODY_DEPTH, m.Depth, self.on_depth, queue=Latest(1))
         self.timer(p["rate_hz"], self.tick)
         s = self.body.state
         self.log.info("navigation up: body at (%.2f, %.2f) m, yaw %.1f°; waiting for /env/scene",
@@ -165,6 +166,9 @@ class NavigationNode(Node):
             self.on_goal(goal)
 
     def on_goal(self, msg: m.NavigationGoal) -> None:
+        if not self._looking:  # the environment renders the body camera only for a subscriber
+            self._looking = True
+            self.subscribe(BODY_DEPTH, m.Depth, self.on_depth, queue=Latest(1))
         if self.scene is None and msg.kind != "stop":
             self.pending = msg
             self._publish([m.NavigationState(phase="planning", goal_id=msg.goal_id,
