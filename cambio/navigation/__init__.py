@@ -7,10 +7,10 @@ from .body import BodyState, SimBody, WalkLimits, body_intersects, wrap
 from .follower import Follower, Tolerance
 from .footprint import Footprint, footprint, footprints
 from .grid import Bounds, OccupancyGrid
-from .navigator import NavConfig, Navigator, floor_height
+from .navigator import NavConfig, Navigator, floor_extents, floor_height
 from .planner import Plan, plan
 
 __all__ = ["BodyState", "Bounds", "Follower", "Footprint", "NavConfig", "Navigator",
            "OccupancyGrid", "Plan", "Sight", "SimBody", "Tolerance", "WalkLimits",
-           "body_intersects", "floor_height", "footprint", "footprints", "obstacles_in_depth",
+           "body_intersects", "floor_extents", "floor_height", "footprint", "footprints", "obstacles_in_depth",
            "plan", "wrap"]

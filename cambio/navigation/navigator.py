@@ -23,7 +23,7 @@ from .body import BodyState, WalkLimits, body_intersects, wrap
 from .follower import Follower, Tolerance
 from .footprint import VERTICAL_PLANE_MAX_NZ, Footprint, Point, footprint, footprints
 from .grid import DEFAULT_RESOLUTION_M, Bounds, OccupancyGrid, scene_bounds
-from .planner import Plan, nearest_free, path_length, plan
+from .planner import Plan, nearest_free, plan
 
 SEEN = "an obstacle seen by the body camera"
 OBJECT_DISTANCE_STEP_M = 0.1
@@ -309,7 +309,3 @@ def standoff_points(fp: Footprint, distance: float, near: Point) -> list[np.ndar
 
 def _xy(p: Point) -> str:
     return f"({p[0]:.2f}, {p[1]:.2f})"
-
-
-__all__ = ["SEEN", "NavConfig", "Navigator", "floor_extents", "floor_height", "path_length",
-           "standoff_points"]
