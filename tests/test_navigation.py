@@ -262,3 +262,33 @@ def test_the_floor_alone_shows_no_obstacle(hall_renderer):
             assert len(sight.points) == 0
     finally:
         empty.release()
+
+
+@pytest.mark.parametrize(("start", "words"), [
+    ([1.0, 2.0], "[x, y, yaw_deg]"), ([0.0, math.nan, 0.0], "finite"),
+    ([0.0, 0.0, math.inf], "finite"), ([1e9, 0.0, 0.0], "limit"), ([True, 0.0, 0.0], "finite")])
+def test_a_bad_start_pose_stops_the_node_with_exit_2_naming_it(start, words, caplog):
+    from cambio.nodes.navigation import NavigationNode
+
+    node = NavigationNode("navigation", params={"start": start}, master="tcp://127.0.0.1:1")
+    try:
+        node.on_start()
+        assert node.exit_code == 2
+        assert "parameter 'start'" in caplog.text and words in caplog.text
+    finally:
+        node._ctx.destroy(linger=0)
+
+
+def test_a_respawned_node_starts_where_its_predecessor_left_the_body():
+    from cambio.nodes.navigation import NavigationNode
+
+    node = NavigationNode("navigation", params={"start": [5.0, 5.0, 90.0]},
+                          master="tcp://127.0.0.1:1")
+    try:
+        assert node._start_pose() == pytest.approx((5.0, 5.0, math.pi / 2))
+        node.retained = {"pose": [1.5, -0.5, 0.3]}
+        assert node._start_pose() == (1.5, -0.5, 0.3)
+        node.retained = {"pose": [1.5, math.nan, 0.3]}  # unusable: the parameter's
+        assert node._start_pose() == pytest.approx((5.0, 5.0, math.pi / 2))
+    finally:
+        node._ctx.destroy(linger=0)
