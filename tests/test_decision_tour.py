@@ -81,3 +81,17 @@ def test_cambio_launch_tour_walks_with_decision_in_tour_mode():
     nodes = {n.full_name: n for n in load_launch("tour").nodes}
     assert nodes["decision"].parameters["mode"] == "tour"
     assert "navigation" in nodes
+
+
+def test_a_tour_that_reaches_no_waypoint_rests_before_trying_again():
+    tour = Tour()
+    tour.on_scene(default_scene())
+    tour.on_odometry(m.BodyOdometry(x=0.0, y=0.0, yaw=0.0))
+    sent = 0
+    for step in range(200):  # 10 s at the decision rate, every goal refused at once
+        goal = tour.next_goal(step * 0.05)
+        if goal is not None:
+            sent += 1
+            tour.on_state(m.NavigationState(phase="no_path", goal_id=goal.goal_id,
+                                            reason="boxed in"))
+    assert sent == 2 * len(tour.waypoints)  # one lap, 5 s of rest, another lap

@@ -27,6 +27,7 @@ from cambio.navigation.grid import scene_bounds
 ROUTE_MARGIN_M = 0.8
 ROUTE_CLEARANCE_M = 0.5
 GOAL_TIMEOUT_S = 60.0  # a goal without a final state by then is given up
+RETRY_S = 5.0  # after a lap on which no waypoint was reached, the next one waits this long
 
 
 def route(objects: Sequence[m.SceneObject], near: Sequence[float]) -> list[list[float]]:
@@ -85,6 +86,8 @@ class Tour:
         self.goal_sent = 0.0
         self.walking = False
         self._all: list[m.SceneObject] = []
+        self.failures = 0  # waypoints not reached in a row
+        self.rest_until = 0.0
 
     def on_scene(self, msg: m.Scene) -> None:
         names = [o.name for o in msg.objects]
@@ -101,18 +104,22 @@ class Tour:
         if self.walking and msg.goal_id == self.goal_id and \
                 msg.phase in m.FINAL_NAVIGATION_PHASES:
             self.walking = False
+            self.failures = 0 if msg.phase == m.NavigationPhase.ARRIVED else self.failures + 1
 
     def next_goal(self, now: float | None = None) -> m.NavigationGoal | None:
         """The next waypoint's goal when the body is not walking to one (None: keep on)."""
         now = time.monotonic() if now is None else now
         if self.walking and now - self.goal_sent < GOAL_TIMEOUT_S:
             return None
-        if self.pose is None or not self.objects:
+        if self.pose is None or not self.objects or now < self.rest_until:
             return None
         if not self.waypoints:
             self.waypoints, self.next_waypoint = route(self._all, self.pose), 0
             if not self.waypoints:
                 return None
+        if self.failures >= len(self.waypoints):  # nowhere reached: no goal storm
+            self.failures, self.rest_until = 0, now + RETRY_S
+            return None
         if self.next_waypoint >= len(self.waypoints):  # a lap done: the next looks afresh
             self.next_waypoint, self.looked = 0, set()
         x, y = self.waypoints[self.next_waypoint]
