@@ -1,4 +1,4 @@
-"""The main job: the default graph (environment, perception, control, decision) in real
+"""The main job: the default graph (environment, perception, control, decision, navigation) in real
 processes, with the sim backend and the default scene."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from tests.support.graph import LaunchedGraph, graph_env, launched
 pytestmark = pytest.mark.processes
 
 ARGS = {"rate_hz": 15, "viewer": "false"}
-NODES = {"environment", "perception", "control", "decision"}
+NODES = {"environment", "perception", "control", "decision", "navigation"}
 
 
 @pytest.fixture(scope="module")
