@@ -45,6 +45,8 @@ Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState), ``/perception/fe
 (Features, latest only) and, in ``meeting``, ``/head/joint_states`` (JointState, latest only:
 where the agent's face is); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
 ``/decision/recognition`` (Recognition) and, in ``meeting``, ``/avatars/<name>/joint_states``.
+In ``tour`` it also subscribes ``/body/odometry`` (BodyOdometry, latest) and
+``/navigation/state`` (NavigationState) and publishes ``/navigation/goal`` (NavigationGoal).
 """
 
 from __future__ import annotations
