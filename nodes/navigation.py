@@ -161,6 +161,8 @@ class NavigationNode(Node):
             self.log.warning("the body at (%.2f, %.2f) overlaps %r", s.x, s.y, inside.name)
         self.log.info("map of %d×%d cells over %s; obstacles: %s", *self.nav.map.shape,
                       self.nav.map.bounds, ", ".join(self.nav.map.names) or "none")
+        if self.nav.follower is not None:  # walking: the new map's way, from here
+            self._publish(self.nav.replan(s, time.monotonic(), "the scene changed: replanning"))
         if self.pending is not None:
             goal, self.pending = self.pending, None
             self.on_goal(goal)

@@ -200,6 +200,24 @@ def test_a_stop_goal_stops_the_walk_where_it_is():
     assert body.state.v == 0.0 and body.state.w == 0.0
 
 
+def test_a_new_scene_while_walking_replans_on_its_map():
+    nav, body = navigator(ROOM, (-1.0, 0.0, 0.0))
+    nav.set_goal(m.NavigationGoal(kind="point", point=[-1.0, -2.0]), body.state, 0.0)
+    wall = {"name": "screen", "shape": "box", "size": [1.2, 0.1, 1.0], "position": [-1.0, -1.0, -0.7]}
+    nav.set_scene(objects_of({"objects": [*ROOM["objects"], wall]}), (body.state.x, body.state.y))
+    body.obstacles = nav.footprints
+    states = nav.replan(body.state, 0.0, "the scene changed: replanning")
+    assert [s.phase for s in states] == ["planning", "moving"]
+    t = 0.0
+    while nav.follower is not None and t < 30.0:
+        v, w, out = nav.step(body.state, t, body.bumped)
+        assert all(s.phase != "blocked" for s in out), out
+        body.step(v, w, DT)
+        assert box_distance(body.state.position, (-1.0, -1.0), (0.6, 0.05)) >= RADIUS
+        t += DT
+    assert nav.phase == "arrived"
+
+
 def test_the_grid_refuses_maps_it_cannot_hold():
     with pytest.raises(ValueError, match="cells"):
         OccupancyGrid(Bounds(-1e4, -1e4, 1e4, 1e4), [], 0.3)

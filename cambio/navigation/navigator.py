@@ -117,7 +117,7 @@ class Navigator:
                 added.append(label)
         if not added or self.follower is None or self._path_free(self.follower, s):
             return []
-        return self._replan(s, now, f"{', '.join(added)} in the way: planning around it")
+        return self.replan(s, now, f"{', '.join(added)} in the way: planning around it")
 
     def _path_free(self, f: Follower, s: BodyState) -> bool:
         legs = [s.position.tolist(), *f.path[f.leg + 1:].tolist()]
@@ -223,7 +223,9 @@ class Navigator:
         return [self._state(NavigationPhase.MOVING, f"{what}: {len(result.path) - 1} legs, "
                                                     f"{result.length:.2f} m", s)]
 
-    def _replan(self, s: BodyState, now: float, why: str) -> list[m.NavigationState]:
+    def replan(self, s: BodyState, now: float, why: str) -> list[m.NavigationState]:
+        """Plan the goal in progress again from ``s`` on the working map (``why``: the
+        planning state's reason); ``blocked`` when no way is left."""
         if self.follower is None or self.goal_point is None:
             return []
         yaw = self.follower.yaw
