@@ -65,11 +65,11 @@ class Track(Observer):
     """Every odometry message, besides the latest."""
 
     def __init__(self, client: GraphClient):
-        self.poses: list[tuple[float, float]] = []
+        self.samples: list[tuple[float, ...]] = []
         super().__init__(client, odometry_queue=KeepAll())
 
     def _on_odometry(self, msg: m.BodyOdometry) -> None:
-        self.poses.append((msg.x, msg.y))
+        self.samples.append((msg.header.stamp, msg.x, msg.y, msg.vx, msg.vy, msg.yaw_rate))
         super()._on_odometry(msg)
 
 
@@ -96,10 +96,7 @@ def test_scenario_walks_and_cambio_walk_through_the_real_graph(
             results = [run_target(client, seen, scenario.head, t, True).to_json()
                        for t in scenario.targets]
         check_scenario_results(results)
-        track = np.array(seen.poses)
-        assert len(track) > 100
-        assert np.min(box_distance(track, (1.2, -1.3), (0.2, 0.3))) >= 0.25  # never touched
-        assert np.min(box_distance(track, *TABLE)) >= 0.25
+        check_track(np.array(seen.samples))
 
         capsys.readouterr()
         assert main(["walk", "--to", "2.3", "-0.6", "--yaw-deg", "60", "--json", "--master",
@@ -118,6 +115,21 @@ def test_scenario_walks_and_cambio_walk_through_the_real_graph(
             "walk to [1.1, 0]: no_path: goal (1.10, 0.00) is inside 'table'")
     assert main(["walk", "--object", "bob", "--master", graph.master, "--ready-timeout",
                  "1"]) == 3  # the graph is gone
+
+
+def check_track(samples: np.ndarray) -> None:
+    """Every odometry message of the walks: clear of the crate and the table, within the
+    speeds, and no faster change of speed than the accelerations allow (1 m/s², 4 rad/s²)."""
+    t, xy, speed = samples[:, 0], samples[:, 1:3], np.hypot(samples[:, 3], samples[:, 4])
+    turn = samples[:, 5]
+    assert len(t) > 500 and np.all(np.diff(t) > 0)
+    assert np.min(box_distance(xy, (1.2, -1.3), (0.2, 0.3))) >= 0.25  # never touched
+    assert np.min(box_distance(xy, *TABLE)) >= 0.25
+    assert np.max(speed) <= 1.4 + 1e-9 and np.max(np.abs(turn)) <= 1.5 + 1e-9
+    assert np.max(speed) > 0.5  # it did walk
+    slack = 0.06  # a period is at most 0.05 s of simulated time, stamped a little later
+    assert np.all(np.abs(np.diff(speed)) <= 1.0 * np.diff(t) + slack * 1.0)
+    assert np.all(np.abs(np.diff(turn)) <= 4.0 * np.diff(t) + slack * 4.0)
 
 
 def check_scenario_results(results: list[dict]) -> None:
