@@ -9,6 +9,7 @@ arguments:
 nodes:
   - name: navigation
     type: navigation
+    required: true                          # the body's pose: ends the graph once retries are used up
     respawn: {delay_s: 0.5, max_retries: 5}  # a respawned node carries on from the last pose
     parameters:
       start: $(arg body_start)

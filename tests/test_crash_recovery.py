@@ -111,7 +111,9 @@ def test_a_respawned_sim_control_node_starts_where_the_head_was() -> None:
 @pytest.mark.parametrize("launch", ["default", "meeting", "dynamixel"])
 def test_every_node_of_the_packaged_graphs_is_respawned(launch: str) -> None:
     desc = load_launch(launch, {"port": "/dev/null"} if launch == "dynamixel" else {})
-    assert {n.name for n in desc.nodes} == {*NODES, "viewer"}
+    # navigation is not killed mid-target above (a fixation does not depend on it while the
+    # body stands); its respawn policy is checked here, its retained pose in test_navigation.py
+    assert {n.name for n in desc.nodes} == {*NODES, "navigation", "viewer"}
     for node in desc.nodes:
         assert node.respawn is not None and 0 < node.respawn.delay_s <= 1.0, node.name
         assert node.respawn.max_retries is None or node.respawn.max_retries >= 3
