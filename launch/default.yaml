@@ -7,6 +7,7 @@
 # perception, `--host head` control (and its servos) and decision.
 #   cambio launch default record:=run.mcap        # the whole run recorded (docs/recording.md)
 #   cambio launch default viewer:=false           # without the web page (http://127.0.0.1:8080/)
+#   cambio launch default body_start:="[0.5, -1.0, 45]"   # the body elsewhere (then: cambio walk)
 arguments:
   - {name: backend, default: sim, description: "motor backend: sim or dynamixel"}
   - {name: scene, default: "", description: "scene file, or a packaged scene's name ('' = the default scene)"}
@@ -15,7 +16,7 @@ arguments:
   - {name: vergence_source, default: auto, description: "target depth from the Z-buffer (zbuffer), stereo disparity (disparity), or auto: disparity with real cameras, else the Z-buffer"}
   - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
   - {name: dynamixel_config, default: "", description: "Dynamixel configuration ('' = packaged)"}
-  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence or meeting (each avatar in turn)"}
+  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence, meeting (each avatar in turn) or tour (walk through the scene looking at each object)"}
   - {name: sequence, default: "[]", description: "object names to look at in turn, for decision_mode sequence (a YAML list)"}
   - {name: recognize, default: "true", description: "recognize (or learn) what each fixation shows"}
   - {name: memory_file, default: "", description: "associative memory file (JSON) kept across runs ('' = none)"}
@@ -27,6 +28,7 @@ arguments:
   - {name: left_camera, default: "0", description: "left camera source, with cameras: V4L2 index or /dev/videoN, video file, image folder or OpenCV URL"}
   - {name: right_camera, default: "1", description: "right camera source, with cameras"}
   - {name: camera_latency_s, default: 0.0, description: "a frame's exposure-to-arrival delay (s), with cameras"}
+  - {name: body_start, default: "[0.0, 0.0, 0.0]", description: "the body's start pose [x, y, yaw_deg] (m, degrees)"}
   - {name: viewer, default: true, description: "serve the live web viewer (true or false)"}
   - {name: viewer_host, default: 127.0.0.1, description: "the viewer's address (0.0.0.0: every interface)"}
   - {name: viewer_port, default: 8080, description: "the viewer's TCP port (0: a free one)"}
@@ -52,6 +54,9 @@ include:
       policy: $(arg policy)
       port: $(arg port)
       dynamixel_config: $(arg dynamixel_config)
+  - file: navigation.yaml
+    host: head
+    arguments: {body_start: $(arg body_start)}
   - file: viewer.yaml
     host: workstation
     if: $(arg viewer)

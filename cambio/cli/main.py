@@ -20,6 +20,7 @@ COMMANDS = (
     "cambio.cli.scenario",
     "cambio.cli.experiment",
     "cambio.cli.look",
+    "cambio.cli.walk",
     "cambio.cli.dynamixel_emulator",
     "cambio.cli.keys",
     "cambio.cli.bag",

@@ -1,4 +1,5 @@
-"""What the scenario runner watches on the graph: joint states and eye-camera intrinsics."""
+"""What the scenario runner watches on the graph: joint states, eye-camera intrinsics and
+the body's odometry."""
 
 from __future__ import annotations
 
@@ -16,18 +17,31 @@ LATEST = Latest(1)
 
 
 class Observer:
-    """The latest joint state and eye-camera intrinsics seen on the graph. ``joints_queue``:
-    how joint states wait for the callback (a subclass that records every one keeps all)."""
+    """The latest joint state, eye-camera intrinsics and body odometry seen on the graph.
+    ``joints_queue``, ``odometry_queue``: how joint states and odometry wait for the callbacks
+    (a subclass that records every one keeps all)."""
 
-    def __init__(self, client: GraphClient, joints_queue: QueuePolicy = LATEST):
+    def __init__(self, client: GraphClient, joints_queue: QueuePolicy = LATEST,
+                 odometry_queue: QueuePolicy = LATEST):
         self.joints: m.JointState | None = None
+        self.odometry: m.BodyOdometry | None = None
         self.intrinsics: dict[str, m.CameraInfo | None] = {"left": None, "right": None}
         client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=joints_queue)
+        client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self._on_odometry,
+                         queue=odometry_queue)
         for eye in self.intrinsics:
             client.subscribe(topics.depth_topic(eye), m.Depth, self._camera(eye), queue=Latest(1))
 
     def _on_joints(self, msg: m.JointState) -> None:
         self.joints = msg
+
+    def _on_odometry(self, msg: m.BodyOdometry) -> None:
+        self.odometry = msg
+
+    def body(self) -> list[float] | None:
+        """The body's last pose [x, y, yaw] (m, rad; world frame), None before any odometry."""
+        o = self.odometry
+        return None if o is None else [o.x, o.y, o.yaw]
 
     def _camera(self, eye: str) -> Callable[[m.Depth], None]:
         def store(msg: m.Depth) -> None:

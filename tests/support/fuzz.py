@@ -95,7 +95,8 @@ def _mutate(kind: str, good: list[bytes], rng: random.Random) -> list[bytes]:
         body["type"] = rng.choice(["cambio/Nope", "cambio/Count" if body["type"] !=
                                    "cambio/Count" else "cambio/Image", 7])
     elif kind == "wrong_version":
-        fields["header"]["version"] = rng.choice([0, 3, 99, -1, "1", None])
+        current = message_type(body["type"]).VERSION
+        fields["header"]["version"] = rng.choice([0, current + 1, 99, -1, "1", None])
     elif kind == "field_wrong_type" and names:  # values no field annotation accepts
         fields[rng.choice(names)] = rng.choice([{"x": "y"}, b"\xff", [[{}]]])
     elif kind == "field_missing" and required:

@@ -1,0 +1,155 @@
+"""The global planner: A* over the occupancy grid's free cells (8-connected, octile
+heuristic), then the path shortened to the fewest straight legs the grid leaves free."""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .footprint import Point
+from .grid import OccupancyGrid
+
+START_ESCAPE_M = 0.5
+"""A start in a blocked cell (the body within its clearance of something) is walked out of
+to the nearest free cell this close."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """A planning outcome: ``path`` the waypoints [[x, y], ...] (m, world frame, from the
+    start to the goal; empty when none) and, without one, ``reason``."""
+
+    path: list[list[float]]
+    reason: str = ""
+
+    @property
+    def found(self) -> bool:
+        return bool(self.path)
+
+    @property
+    def length(self) -> float:
+        return path_length(self.path)
+
+
+def path_length(path: Sequence[Point]) -> float:
+    """Length (m) of a polyline."""
+    if len(path) < 2:
+        return 0.0
+    p = np.asarray(path, dtype=float)
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+
+
+def plan(grid: OccupancyGrid, start: Point, goal: Point) -> Plan:
+    """The shortest free path from ``start`` to ``goal`` ([x, y] m), smoothed."""
+    sx, sy, gx, gy = (float(v) for v in (*start[:2], *goal[:2]))
+    if not grid.bounds.contains(gx, gy):
+        return Plan([], f"goal ({gx:.2f}, {gy:.2f}) is outside the map ({grid.bounds})")
+    blocker = grid.blocker(gx, gy)
+    if blocker is not None:
+        return Plan([], f"goal ({gx:.2f}, {gy:.2f}) is within the body's reach of "
+                        f"{blocker!r} (a body there would touch it)")
+    begin = grid.cell(sx, sy, clip=True)
+    head = [[sx, sy]]
+    if grid.blocked[begin]:
+        escape = nearest_free(grid, begin)
+        if escape is None:
+            return Plan([], f"the body at ({sx:.2f}, {sy:.2f}) is boxed in by "
+                            f"{grid.blocker(sx, sy)!r}: no free place within "
+                            f"{START_ESCAPE_M} m")
+        begin = escape
+        head.append(grid.center(*begin).tolist())
+    cells = astar(grid.blocked, begin, grid.cell(gx, gy))
+    if cells is None:
+        return Plan([], f"no free way from ({sx:.2f}, {sy:.2f}) to ({gx:.2f}, {gy:.2f}): "
+                        f"blocked by {', '.join(repr(n) for n in grid.names) or 'the map edge'}")
+    middle = [grid.center(i, j).tolist() for i, j in cells[1:-1]]
+    return Plan(smooth(grid, [*head, *middle, [gx, gy]]))
+
+
+def astar(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+          ) -> list[tuple[int, int]] | None:
+    """The cells of a shortest 8-connected path over the free cells of ``blocked`` (a diagonal
+    step only between two free side cells: no corner cutting), or None.
+
+    Cells are flat indices into the grid padded with one blocked cell all round (no bounds
+    checks in the loop); costs and parents are flat lists; the heuristic is the octile
+    distance."""
+    nx, ny = blocked.shape
+    w = ny + 2
+    padded = np.zeros((nx + 2, w), dtype=bool)
+    padded[1:-1, 1:-1] = ~blocked
+    free = padded.reshape(-1).tolist()
+    s = (start[0] + 1) * w + start[1] + 1
+    g = (goal[0] + 1) * w + goal[1] + 1
+    if not (free[s] and free[g]):
+        return None
+    gi, gj = divmod(g, w)
+    diag, k = math.sqrt(2.0), math.sqrt(2.0) - 1.0
+    sides = (w, -w, 1, -1)
+    corners = ((w + 1, w, 1), (w - 1, w, -1), (-w + 1, -w, 1), (-w - 1, -w, -1))
+    cost = [math.inf] * len(free)
+    parent = [-1] * len(free)
+    closed = bytearray(len(free))
+    cost[s] = 0.0
+    frontier = [(0.0, s)]
+    while frontier:
+        _, cur = heapq.heappop(frontier)
+        if cur == g:
+            return _walk_back(parent, cur, w)
+        if closed[cur]:
+            continue
+        closed[cur] = 1
+        base = cost[cur]
+        steps = [(cur + d, 1.0) for d in sides if free[cur + d]]
+        steps += [(cur + d, diag) for d, a, b in corners
+                  if free[cur + d] and free[cur + a] and free[cur + b]]
+        for nxt, step in steps:
+            new = base + step
+            if new < cost[nxt]:
+                cost[nxt], parent[nxt] = new, cur
+                ni, nj = divmod(nxt, w)
+                dx, dy = abs(ni - gi), abs(nj - gj)
+                heapq.heappush(frontier, (new + (dx + k * dy if dx > dy else dy + k * dx), nxt))
+    return None
+
+
+def _walk_back(parent: list[int], cur: int, w: int) -> list[tuple[int, int]]:
+    out = []
+    while cur >= 0:
+        i, j = divmod(cur, w)
+        out.append((i - 1, j - 1))
+        cur = parent[cur]
+    return out[::-1]
+
+
+def nearest_free(grid: OccupancyGrid, cell: tuple[int, int]) -> tuple[int, int] | None:
+    """The free cell nearest ``cell`` within :data:`START_ESCAPE_M`, or None."""
+    r = math.ceil(START_ESCAPE_M / grid.resolution)
+    i0, j0 = cell
+    best, best_d = None, math.inf
+    for i in range(max(0, i0 - r), min(grid.shape[0], i0 + r + 1)):
+        for j in range(max(0, j0 - r), min(grid.shape[1], j0 + r + 1)):
+            d = math.hypot(i - i0, j - j0)
+            if not grid.blocked[i, j] and d < best_d and d <= r:
+                best, best_d = (i, j), d
+    return best
+
+
+def smooth(grid: OccupancyGrid, path: list[list[float]]) -> list[list[float]]:
+    """The path with every waypoint dropped that a free straight leg can skip (greedy: from
+    each kept point, to the farthest point in free line of sight)."""
+    if len(path) <= 2:
+        return path
+    out = [path[0]]
+    i = 0
+    while i < len(path) - 1:
+        j = len(path) - 1
+        while j > i + 1 and not grid.segment_free(path[i], path[j]):
+            j -= 1
+        out.append(path[j])
+        i = j
+    return out
