@@ -12,6 +12,19 @@ advance would open the angle between the axes (turning away from its partner) ma
 of where its partner will be, so the vergence never drops below half the smaller of its values
 at the start and the goal of the move. Both eyes thus stay converged whatever lag the motors
 have.
+
+The body (gaze while walking): each tick may carry the body's state at the tick's time
+(:class:`~cambio.kinematics.body.BodyState`, world frame). With ``compensate`` the controller
+plans and solves from the body extrapolated, at its velocity, to the next tick (the measured
+period), the way the vestibulo-ocular reflex uses head velocity: the planned eye goals get the
+counter-rotation the body's motion since planning calls for, and once fixated the eyes hold
+the point exactly from the predicted neck and body. When the point is about to leave the
+eyes' range (judged where the body will be when a neck move would end), the neck turns by the
+policy's rule (:meth:`~cambio.control.policy.Policy.walking_neck`) while the eyes keep
+counter-rotating; when no pose within the limits holds it, the phase is ``unreachable``. Without
+``compensate`` the head keeps the joint goals planned for the body where it was when the target
+came (a head that ignores its body's motion); the gaze state's errors are then measured from
+the real body all the same.
 """
 
 from __future__ import annotations
@@ -26,13 +39,27 @@ from cambio.kinematics import (
     JOINT_NAMES,
     HeadDescription,
     eye_errors,
+    eyes_within_limits,
     fixation_point,
     gaze_angles,
 )
+from cambio.kinematics.body import AT_ORIGIN, BodyState, extrapolate
 from cambio.kinematics.inverse import LEFT_PAN, NECK_PAN, NECK_TILT, RIGHT_PAN
 from cambio.messages import Phase
 
-from .policy import EYE_JOINTS, Plan, Policy, Stage, clamp_eyes, make_policy, try_solve
+from .policy import (
+    EYE_JOINTS,
+    NECK_JOINTS,
+    Plan,
+    Policy,
+    Stage,
+    Track,
+    clamp_eyes,
+    make_policy,
+    neck_track,
+    thesis_neck,
+    try_solve,
+)
 from .targets import Rejection, as_point, planning_point
 from .timing import TimingConfig
 
@@ -83,6 +110,19 @@ class _Motion:
     finished: set = dataclasses.field(default_factory=set)
     plan_end: float | None = None
     waiting: bool = False  # set between ticks: its clock starts at the tick that takes it
+    base: np.ndarray | None = None  # world_T_base the plan was made for
+
+
+@dataclasses.dataclass
+class _Tracking:
+    """A fixated point held while the body moves: the neck's goal [pan, tilt] (rad) and, while
+    it turns by the policy's rule, that move (started at ``t0`` from ``start``)."""
+
+    neck: np.ndarray
+    move: Track | None = None
+    start: np.ndarray | None = None
+    t0: float = 0.0
+    settled: bool = True  # False until the eyes first reach the point (then motion_done)
 
 
 class Controller:
@@ -90,16 +130,23 @@ class Controller:
 
     head: the head description. policy: ``thesis``, ``human`` or a :class:`Policy`.
     timing: movement timing and thresholds. base: world_T_base of the head (4×4) or None for
-    the identity. initial: the joint vector the head starts at (rad), held until a target comes.
+    the identity, until a tick brings the body's state. initial: the joint vector the head
+    starts at (rad), held until a target comes. compensate: hold the gaze against the body's
+    motion (module doc).
     """
 
     def __init__(self, head: HeadDescription, policy: str | Policy = "thesis",
                  timing: TimingConfig | None = None, base: np.ndarray | None = None,
-                 initial: Sequence[float] | np.ndarray | None = None):
+                 initial: Sequence[float] | np.ndarray | None = None, compensate: bool = True):
         self.head = head
         self.policy = make_policy(policy) if isinstance(policy, str) else policy
         self.timing = timing or TimingConfig()
-        self.base = base
+        self.compensate = compensate
+        self.base = base       # world_T_base planned and solved for (the body ahead)
+        self.body_base = base  # world_T_base at the tick's time (what the joints are measured in)
+        self.body = AT_ORIGIN
+        self._period = self.timing.lookahead_s  # estimate of the tick period (s)
+        self._tracking: _Tracking | None = None
         self.t = 0.0
         self._last_tick = 0.0  # the previous tick's time (s)
         self.command = np.zeros(5) if initial is None else np.array(initial, dtype=float)
@@ -125,6 +172,8 @@ class Controller:
         asked = as_point(point)
         if isinstance(asked, Rejection):
             return self._reject(asked, None)
+        if not self.compensate:
+            self.base = self.body_base  # planned from where the body is, then held
         checked = planning_point(asked, self.base)
         plan = self.policy.plan(self.head, checked, self.command.copy(), self.timing, self.base)
         if isinstance(plan, Rejection):
@@ -140,6 +189,7 @@ class Controller:
         """Abandon the current movement and hold the last command, reporting ``phase``."""
         self._motion = None
         self._holding = None
+        self._tracking = None
         self.phase, self.reason = phase, reason
 
     def _reject(self, rejection: Rejection, point: np.ndarray | None,
@@ -151,8 +201,10 @@ class Controller:
         return rejection
 
     def _start(self, motion: _Motion) -> None:
+        motion.base = self.base
         self._motion = motion
         self._holding = None
+        self._tracking = None
         self.phase = Phase.FIXATING
         motion.vergence_floor = self._vergence_floor(motion.plan, self.command)
         self._begin_stage(motion, self.command)
@@ -175,8 +227,10 @@ class Controller:
     # ---- the tick --------------------------------------------------------------------------
 
     def tick(self, dt: float, position: Sequence[float] | np.ndarray,
-             velocity: Sequence[float] | np.ndarray | None = None) -> TickOutput:
-        """Advance by ``dt`` s with the measured joints; return the goals and the state."""
+             velocity: Sequence[float] | np.ndarray | None = None,
+             body: BodyState | None = None) -> TickOutput:
+        """Advance by ``dt`` s with the measured joints and, when given, the body's state at
+        this tick's time; return the goals and the state."""
         if not dt >= 0:
             raise ValueError(f"tick: dt must be >= 0 s, got {dt}")
         q = np.asarray(position, dtype=float)
@@ -184,6 +238,10 @@ class Controller:
         self._last_tick = self.t
         self.t += dt
         self._events = []
+        if dt > 0:
+            self._period += 0.2 * (dt - self._period)
+        if body is not None:
+            self._place_body(body)
         if self._motion is not None:
             if self._motion.waiting:
                 self._motion.waiting = False
@@ -194,12 +252,102 @@ class Controller:
             else:  # never expected: hold still rather than command it
                 self.stop(Phase.UNREACHABLE, f"no finite joint goals toward the target "
                                          f"({np.round(goals, 4).tolist()}); holding still")
+        elif self._tracking_wanted():
+            self._track(q, v)
         elif self._holding is not None:
             self._hold(q, v)
         # the controller owns its goals' limits: what it returns is never past one (the
         # backend's write_goals clamps again, as the guard of every writer)
         self.command = self.head.clamp_joints(self.command)
         return TickOutput(self.command.copy(), self._status(q))
+
+    # ---- the body -------------------------------------------------------------------------
+
+    def _place_body(self, body: BodyState) -> None:
+        """The body at this tick: measured-in base now; planned-for base one period ahead."""
+        self.body = body
+        self.body_base = None if body == AT_ORIGIN else body.base
+        if self.compensate:
+            ahead = extrapolate(body, self._period)
+            self.base = None if ahead == AT_ORIGIN else ahead.base
+
+    @property
+    def _walking(self) -> bool:
+        return self.compensate and self.body.moving
+
+    def _body_correction(self, motion: _Motion, goals: np.ndarray) -> None:
+        """Add to the planned eye goals the counter-rotation the body's motion since planning
+        calls for, at the plan's final neck pose."""
+        if not self.compensate or motion.base is self.base:
+            return
+        neck = motion.plan.goal[list(NECK_JOINTS)]
+        now = try_solve(self.head, self._aim, neck[0], neck[1], self.base)
+        then = try_solve(self.head, self._aim, neck[0], neck[1], motion.base)
+        if now is not None and then is not None:
+            goals[list(EYE_JOINTS)] += (now.joints(*neck) - then.joints(*neck))[list(EYE_JOINTS)]
+
+    def _tracking_wanted(self) -> bool:
+        if self._tracking is None and self._walking and self.phase == Phase.FIXATED \
+                and self._aim is not None:
+            self._holding = None
+            self._tracking = _Tracking(self.command[list(NECK_JOINTS)].copy())
+        return self._tracking is not None
+
+    def _track(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Hold the fixated point from the body one period ahead: the neck on its goal or
+        turning by the policy's rule, the eyes on the point from the neck expected then."""
+        tr, h = self._tracking, self._period
+        if tr.move is None or self.t >= tr.t0 + tr.move.end:
+            tr.move = None
+            self._turn_neck(tr)
+        neck_goal = tr.neck.copy()
+        if tr.move is not None:
+            sampled = tr.start.copy()
+            tr.move.sample(tr.start, self.t + h - tr.t0, sampled)
+            neck_goal = sampled[list(NECK_JOINTS)]
+        neck = self._neck_ahead(q, v, h)
+        sol = try_solve(self.head, self._aim, neck[0], neck[1], self.base)
+        if sol is None:
+            return
+        if not eyes_within_limits(self.head, sol, math.radians(self.timing.eye_done_deg)):
+            held = thesis_neck(self.head, self._aim, neck[0], neck[1], self.timing, self.base)
+            if isinstance(held, Rejection):
+                self.stop(Phase.UNREACHABLE, f"while the body moves: {held.reason}")
+                return
+            if tr.move is None:
+                self._start_neck_turn(tr, held[list(NECK_JOINTS)])
+        self.command[list(NECK_JOINTS)] = neck_goal
+        self.command[list(EYE_JOINTS)] = clamp_eyes(self.head, sol).joints(0.0, 0.0)[
+            list(EYE_JOINTS)]
+        if not tr.settled:
+            errors = eye_errors(self.head, q, self._aim, self.body_base)
+            if max(errors.values()) <= math.radians(self.timing.eye_done_deg):
+                tr.settled = True
+                self.phase = Phase.FIXATED
+                self._events.append("motion_done")
+            else:
+                self.phase = Phase.FIXATING
+
+    def _neck_ahead(self, q: np.ndarray, v: np.ndarray, h: float) -> np.ndarray:
+        """Where the neck will be ``h`` s on, at its measured velocity."""
+        idx = list(NECK_JOINTS)
+        lower, upper = self.head.joint_bounds()
+        return np.clip(q[idx] + v[idx] * h, lower[:2], upper[:2])
+
+    def _turn_neck(self, tr: _Tracking) -> None:
+        """The policy's rule, judged where the body will be when a neck move would end."""
+        horizon = self.timing.neck_base_s + self._period
+        future = extrapolate(self.body, horizon).base
+        turn = self.policy.walking_neck(self.head, self._aim, tr.neck, self.timing, future)
+        if isinstance(turn, np.ndarray):
+            self._start_neck_turn(tr, turn)
+
+    def _start_neck_turn(self, tr: _Tracking, neck: np.ndarray) -> None:
+        start = self.command.copy()
+        goal = start.copy()
+        goal[list(NECK_JOINTS)] = self.head.clamp_joints(np.r_[neck, goal[2:]])[:2]
+        tr.move = neck_track(self.head, self.timing, NECK_JOINTS, start, goal)
+        tr.start, tr.t0, tr.neck = start, self.t, goal[list(NECK_JOINTS)]
 
     def _advance(self, motion: _Motion, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         stages = motion.plan.stages
@@ -227,6 +375,7 @@ class Controller:
                 self._events.append("saccade_onset")
             if stage.vor and track.kind != "neck" and tau >= track.end:
                 eyes_free = True
+        self._body_correction(motion, goals)
         self.phase = Phase.SACCADE if any(
             t.kind == "saccade" and i in motion.started and i not in motion.finished
             for i, t in enumerate(stage.tracks)) else Phase.FIXATING
@@ -302,19 +451,28 @@ class Controller:
         elapsed = self.t - motion.stage_t0
         if elapsed < stage.end:
             return False
-        if elapsed >= stage.end + self.timing.settle_timeout_s:
-            return True
+        if self._walking or elapsed >= stage.end + self.timing.settle_timeout_s:
+            return True  # walking, the point is chased from the body, not the stage's goals
         return self._within(q, goals, stage.joints)
 
     def _settle(self, motion: _Motion, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if self._walking:  # the plan is run: the point is held from the moving body from now
+            self._motion = None
+            self._tracking = _Tracking(motion.plan.goal[list(NECK_JOINTS)].copy(), settled=False)
+            self._track(q, v)
+            return self.command.copy()
         goals = motion.plan.goal.copy()
+        self._body_correction(motion, goals)
         if any(s.vor for s in motion.plan.stages):
             # the eyes counter-rotate to the measured neck; the neck holds its planned goal
             goals[list(EYE_JOINTS)] = self._vor(q, v)[list(EYE_JOINTS)]
         self._guard_vergence(motion, goals, q, v)
-        errors = eye_errors(self.head, q, self._aim, self.base)
+        measured_in = self.body_base if self.compensate else self.base
+        errors = eye_errors(self.head, q, self._aim, measured_in)
         tolerance = math.radians(self.timing.eye_done_deg)
-        if self._within(q, goals, range(5)) and max(errors.values()) <= tolerance:
+        # walking, the eye goals lead the measured eyes by a period: the errors judge them
+        joints = NECK_JOINTS if self._walking else range(5)
+        if self._within(q, goals, joints) and max(errors.values()) <= tolerance:
             self._motion = None
             if any(s.vor for s in motion.plan.stages):
                 self._holding = (motion.plan.goal[:2].copy(),
@@ -361,10 +519,11 @@ class Controller:
 
     def _status(self, q: np.ndarray) -> GazeStatus:
         angles = gaze_angles(q)
-        errors = {} if self._aim is None else eye_errors(self.head, q, self._aim, self.base)
+        errors = ({} if self._aim is None
+                  else eye_errors(self.head, q, self._aim, self.body_base))
         return GazeStatus(
             phase=self.phase, request_id=self.request_id, reason=self.reason,
-            fixation=fixation_point(self.head, q, self.base),
+            fixation=fixation_point(self.head, q, self.body_base),
             target=None if self.target is None else self.target.copy(), eye_error=errors,
             vergence=angles.vergence, version=angles.version, tilt=angles.tilt,
             events=list(self._events), moved=self.moved)

@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from cambio.hardware import Backend, HardwareError, JointReading
+from cambio.kinematics.body import BodyState
 from cambio.messages import Phase
 
 from .controller import Controller, GazeStatus
@@ -68,7 +69,8 @@ class ControlLoop:
                           format_point(self.controller.target))
         return rejected
 
-    def step(self) -> StepOutput:
+    def step(self, body: BodyState | None = None) -> StepOutput:
+        """One period; ``body``: the body's state at this period's time (None: unchanged)."""
         now = self.clock()
         dt = 0.0 if self._last_t is None else max(0.0, now - self._last_t)
         self._last_t = now
@@ -77,7 +79,8 @@ class ControlLoop:
         if not self.fault:
             try:
                 self._reading = self.backend.read_state()
-                out = self.controller.tick(dt, self._reading.position, self._reading.velocity)
+                out = self.controller.tick(dt, self._reading.position, self._reading.velocity,
+                                           body)
                 self.backend.write_goals(out.goals)
                 return StepOutput(self._reading, out.status)
             except HardwareError as exc:

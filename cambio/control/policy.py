@@ -198,6 +198,29 @@ class Policy:
              timing: TimingConfig, base: np.ndarray | None = None) -> Plan | Rejection:
         raise NotImplementedError
 
+    def walking_neck(self, head: HeadDescription, point: np.ndarray, neck: np.ndarray,
+                     timing: TimingConfig, base: np.ndarray | None = None
+                     ) -> np.ndarray | None | Rejection:
+        """While the body walks and the eyes hold ``point`` (m, world): the neck pose
+        [pan, tilt] (rad) to turn to now, because with the neck at ``neck`` and the body at
+        ``base`` (where it will be when a neck move would end) the eyes could not hold it by
+        this policy's rules; None when the neck may stay; the Rejection when no pose within
+        the limits holds it there."""
+        raise NotImplementedError
+
+
+def _thesis_walking_neck(head: HeadDescription, point: np.ndarray, neck: np.ndarray,
+                         timing: TimingConfig, base: np.ndarray | None
+                         ) -> np.ndarray | None | Rejection:
+    """The thesis' rule: the neck moves only when the eyes cannot reach, to centre the target."""
+    sol = try_solve(head, point, neck[0], neck[1], base)
+    if sol is not None and eyes_within_limits(head, sol):
+        return None
+    goal = thesis_neck(head, point, neck[0], neck[1], timing, base)
+    if isinstance(goal, Rejection):
+        return goal
+    return None if np.all(np.abs(goal[:2] - neck) <= MOVE_EPS) else goal[:2]
+
 
 class ThesisPolicy(Policy):
     """Vertical before horizontal; neck first only where the eyes cannot reach (module doc)."""
@@ -221,6 +244,11 @@ class ThesisPolicy(Policy):
             q = track.goal
         return Plan(start.copy(), goal, tuple(stages))
 
+    def walking_neck(self, head: HeadDescription, point: np.ndarray, neck: np.ndarray,
+                     timing: TimingConfig, base: np.ndarray | None = None
+                     ) -> np.ndarray | None | Rejection:
+        return _thesis_walking_neck(head, point, neck, timing, base)
+
 
 class HumanPolicy(Policy):
     """Eyes lead, the head follows large shifts, the eyes counter-rotate (module doc)."""
@@ -241,6 +269,22 @@ class HumanPolicy(Policy):
         neck = neck_track(head, timing, NECK_JOINTS, start, goal, delay=timing.head_delay_s)
         eyes = self._saccade(head, timing, point, start, neck, base)
         return Plan(start.copy(), goal, (Stage((eyes, neck), vor=True),))
+
+    def walking_neck(self, head: HeadDescription, point: np.ndarray, neck: np.ndarray,
+                     timing: TimingConfig, base: np.ndarray | None = None
+                     ) -> np.ndarray | None | Rejection:
+        """The head turns toward what the eyes hold once they would leave their comfortable
+        range (``eye_range_fraction``), as a walker turns the head to keep looking at a thing
+        passed by; the thesis' rule where that pose does not hold it."""
+        sol = try_solve(head, point, neck[0], neck[1], base)
+        if sol is not None and _comfortable(head, sol, timing.eye_range_fraction):
+            return None
+        full = _full_neck(head, point, base)
+        if full is not None:
+            at_full = try_solve(head, point, full[0], full[1], base)
+            if at_full is not None and eyes_within_limits(head, at_full):
+                return None if np.all(np.abs(full - neck) <= MOVE_EPS) else full
+        return _thesis_walking_neck(head, point, neck, timing, base)
 
     @staticmethod
     def _saccade(head: HeadDescription, timing: TimingConfig, point: np.ndarray,
@@ -269,7 +313,7 @@ class HumanPolicy(Policy):
         shift = math.degrees(max(d.total for d in displacement_angles(head, start, point,
                                                                         base).values()))
         head_share = timing.head_slope * max(0.0, shift - timing.head_threshold_deg)
-        full = _full_neck(head, point, start, base)
+        full = _full_neck(head, point, base)
         if full is None:
             return thesis
         span = math.degrees(float(np.hypot(*(full - start[:2]))))
@@ -303,7 +347,7 @@ def _comfortable(head: HeadDescription, sol: EyeSolution, margin: float) -> bool
             <= lim["eye_tilt"].upper * margin + 1e-12)
 
 
-def _full_neck(head: HeadDescription, point: np.ndarray, start: np.ndarray,
+def _full_neck(head: HeadDescription, point: np.ndarray,
                base: np.ndarray | None) -> np.ndarray | None:
     lim = head.limits
     pan = centered_pan(head, point, base)

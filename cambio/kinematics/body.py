@@ -141,6 +141,11 @@ class BodyTracker:
         return self.stamp is not None and t - self.stamp > self.max_extrapolation_s
 
 
+def extrapolate(b: BodyState, dt: float) -> BodyState:
+    """``b`` ``dt`` s later at constant velocity (world-frame vx, vy; yaw_rate)."""
+    return _moved(b, dt, still=False)
+
+
 def _moved(b: BodyState, dt: float, still: bool) -> BodyState:
     """``b`` after ``dt`` s at its velocity (the rates zeroed when ``still``)."""
     rates = (0.0, 0.0, 0.0) if still else (b.vx, b.vy, b.yaw_rate)

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from cambio.control import Controller, ControlLoop, GazeStatus, TimingConfig
 from cambio.hardware import SimBackend
 from cambio.kinematics import HeadDescription
+from cambio.kinematics.body import BodyState
 
 HEAD = HeadDescription()
 
@@ -38,15 +39,18 @@ class Rig:
 
     def __init__(self, head: HeadDescription = HEAD, policy: str = "thesis",
                  rate_hz: float = 100.0, latency_s: float = 0.0, step_s: float = 0.001,
-                 initial: Sequence[float] | None = None, timing: TimingConfig | None = None):
+                 initial: Sequence[float] | None = None, timing: TimingConfig | None = None,
+                 body: Callable[[float], BodyState] | None = None, compensate: bool = True):
         self.head = head
+        self.body = body  # the body's state at a time of the clock (None: at the origin)
         self.clock = Clock()
         self.dt = 1.0 / rate_hz
         self.backend = SimBackend(head, latency_s=latency_s, step_s=step_s, clock=self.clock,
                                   initial=initial)
         self.backend.open()
         self.controller = Controller(head, policy, timing=timing,
-                                     initial=self.backend.read_state().position)
+                                     initial=self.backend.read_state().position,
+                                     compensate=compensate)
         self.loop = ControlLoop(self.backend, self.controller, clock=self.clock)
         self.ticks: list[Tick] = []
         self.goals_written: list[np.ndarray] = []
@@ -61,7 +65,7 @@ class Rig:
         self.step()
 
     def step(self) -> Tick:
-        out = self.loop.step()
+        out = self.loop.step(None if self.body is None else self.body(self.clock.t))
         goals = self.goals_written[-1] if self.goals_written else out.reading.position
         tick = Tick(self.clock.t, out.reading.position.copy(), out.reading.velocity.copy(),
                     goals.copy(), out.status)
