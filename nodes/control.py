@@ -3,6 +3,13 @@
 Subscribes:
 - ``/gaze/target`` (GazeTarget, keep all): the world point to fixate (m, world frame). A new
   target interrupts the movement in progress, from where the goals are.
+- ``/body/odometry`` (BodyOdometry, latest only): the body the head rides on (world → body →
+  neck → eyes; none yet = the body at the world origin). Each tick takes the body's pose
+  extrapolated to the tick's time (:class:`cambio.kinematics.body.BodyTracker`: at most
+  ``odometry_extrapolation_s`` past the message's stamp; a refused message is logged and
+  ignored). With ``body_compensation`` a fixated world point stays fixated while the body
+  moves (gaze while walking, :mod:`cambio.control.controller`); off, the head keeps the goals
+  planned for the body where it was when the target came.
 
 Publishes, every control period (``rate_hz``):
 - ``/head/joint_states`` (JointState): the five joints' positions (rad) and velocities (rad/s)
@@ -51,8 +58,9 @@ from cambio.control import Controller, ControlLoop, GazeStatus, TimingConfig
 from cambio.control.policy import make_policy
 from cambio.hardware import BACKENDS, HardwareError, make_backend
 from cambio.kinematics import JOINT_NAMES, HeadDescription
+from cambio.kinematics.body import MAX_EXTRAPOLATION_S, BodyState, BodyTracker
 from cambio.messages import topics
-from cambio.runtime import KeepAll, Node, Param, Pub, Sub
+from cambio.runtime import KeepAll, Latest, Node, Param, Pub, Sub
 from cambio.runtime.registry import HEARTBEAT_S
 
 _TIMING_DOCS = {
@@ -97,7 +105,8 @@ class ControlNode(Node):
 
     TYPE = "control"
     PUBLISHES = (Pub(topics.JOINT_STATES, m.JointState), Pub(topics.GAZE_STATE, m.GazeState))
-    SUBSCRIBES = (Sub(topics.GAZE_TARGET, m.GazeTarget, KeepAll()),)
+    SUBSCRIBES = (Sub(topics.GAZE_TARGET, m.GazeTarget, KeepAll()),
+                  Sub(topics.BODY_ODOMETRY, m.BodyOdometry, Latest(1)))
     PARAMS = (
         Param("rate_hz", float, 100.0, "control rate (Hz)", min=1.0, max=2000.0, live=False),
         Param("backend", str, "sim", "motor backend", choices=BACKENDS, live=False),
@@ -113,6 +122,11 @@ class ControlNode(Node):
         Param("source_timeout_s", float, 2.0, "hold the movement when every publisher of "
               "/gaze/target has sent no heartbeat for this long (s, at least two heartbeat "
               "periods: 1 s); 0 = never", min=0.0),
+        Param("body_compensation", bool, True, "hold a fixated point while the body moves "
+              "(off: the goals planned for the body where it was)"),
+        Param("odometry_extrapolation_s", float, MAX_EXTRAPOLATION_S, "how far past its stamp "
+              "body odometry is extrapolated (s); older odometry is held, still",
+              min=0.0, max=5.0, live=False),
         *TIMING_PARAMS,
     )
     HEARTBEAT_S = 0.05  # the joints a respawned node starts from are at most this old
@@ -126,6 +140,9 @@ class ControlNode(Node):
             self.request_shutdown(2)
             return
         self.subscribe(topics.GAZE_TARGET, m.GazeTarget, self.on_target, queue=KeepAll())
+        self.body = BodyTracker(p["odometry_extrapolation_s"])
+        self.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry,
+                       lambda msg: self.body.take(msg, self.now(), self.log), queue=Latest(1))
         self.timer(p["rate_hz"], self.tick)
         self.log.info("control up: %s backend, %s policy, %.0f Hz", p["backend"], p["policy"],
                       p["rate_hz"])
@@ -143,7 +160,8 @@ class ControlNode(Node):
         self.backend = make_backend(p["backend"], self.head, log=self.log, **options)
         self.backend.open()
         start = self.backend.read_state().position
-        controller = Controller(self.head, p["policy"], timing=self._timing(), initial=start)
+        controller = Controller(self.head, p["policy"], timing=self._timing(), initial=start,
+                                compensate=p["body_compensation"], period_s=1.0 / p["rate_hz"])
         self.loop = ControlLoop(self.backend, controller, log=self.log)
         self._held: tuple[list[float], int] | None = None  # a target held for a silent source
         self._target_object: tuple[list[float] | None, str] = (None, "")  # point, its object
@@ -219,13 +237,15 @@ class ControlNode(Node):
     def tick(self) -> None:
         try:
             self._watch_source()
-            out = self.loop.step()
+            self._read_at: float | None = None
+            out = self.loop.step(self._body_at_reading)
         except Exception as exc:  # a failing period is answered, never a silent loop
             self._tick_failed(exc)
             return
         if out.reading is not None:
             self.publish(topics.JOINT_STATES, m.JointState(
-                name=list(JOINT_NAMES), position=out.reading.position.tolist(),
+                header=m.Header(stamp=self._read_at or self.now()), name=list(JOINT_NAMES),
+                position=out.reading.position.tolist(),
                 velocity=out.reading.velocity.tolist()))
         point, name = self._target_object
         target = out.status.target
@@ -233,6 +253,11 @@ class ControlNode(Node):
                                                                          rtol=0.0, atol=1e-9)
         for msg in gaze_messages(out.status, name if same else ""):
             self.publish(topics.GAZE_STATE, msg)
+
+    def _body_at_reading(self) -> BodyState:
+        """The body when the joints were read: that time stamps the joint state too."""
+        self._read_at = self.now()
+        return self.body.at(self._read_at)
 
     def _tick_failed(self, exc: Exception) -> None:
         now = time.monotonic()
@@ -249,6 +274,8 @@ class ControlNode(Node):
         if name == "policy":
             self.loop.controller.policy = make_policy(value)  # type: ignore[arg-type]
             self.log.info("%s policy from the next target on", value)
+        elif name == "body_compensation":
+            self.loop.controller.compensate = bool(value)
         elif name in {f.name for f in dataclasses.fields(TimingConfig)}:
             self.loop.controller.timing = self._timing()  # a ValueError refuses the value
         else:

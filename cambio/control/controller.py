@@ -132,12 +132,14 @@ class Controller:
     timing: movement timing and thresholds. base: world_T_base of the head (4×4) or None for
     the identity, until a tick brings the body's state. initial: the joint vector the head
     starts at (rad), held until a target comes. compensate: hold the gaze against the body's
-    motion (module doc).
+    motion (module doc). period_s: the tick period (s) the body is extrapolated by (None: the
+    measured ticks' running mean).
     """
 
     def __init__(self, head: HeadDescription, policy: str | Policy = "thesis",
                  timing: TimingConfig | None = None, base: np.ndarray | None = None,
-                 initial: Sequence[float] | np.ndarray | None = None, compensate: bool = True):
+                 initial: Sequence[float] | np.ndarray | None = None, compensate: bool = True,
+                 period_s: float | None = None):
         self.head = head
         self.policy = make_policy(policy) if isinstance(policy, str) else policy
         self.timing = timing or TimingConfig()
@@ -145,7 +147,10 @@ class Controller:
         self.base = base       # world_T_base planned and solved for (the body ahead)
         self.body_base = base  # world_T_base at the tick's time (what the joints are measured in)
         self.body = AT_ORIGIN
-        self._period = self.timing.lookahead_s  # estimate of the tick period (s)
+        if period_s is not None and not (math.isfinite(period_s) and period_s > 0):
+            raise ValueError(f"period_s must be a positive number of seconds, got {period_s}")
+        self._nominal_period = period_s
+        self._period = period_s or self.timing.lookahead_s  # the tick period (s)
         self._tracking: _Tracking | None = None
         self.t = 0.0
         self._last_tick = 0.0  # the previous tick's time (s)
@@ -238,7 +243,7 @@ class Controller:
         self._last_tick = self.t
         self.t += dt
         self._events = []
-        if dt > 0:
+        if dt > 0 and self._nominal_period is None:
             self._period += 0.2 * (dt - self._period)
         if body is not None:
             self._place_body(body)

@@ -69,8 +69,9 @@ class ControlLoop:
                           format_point(self.controller.target))
         return rejected
 
-    def step(self, body: BodyState | None = None) -> StepOutput:
-        """One period; ``body``: the body's state at this period's time (None: unchanged)."""
+    def step(self, body: Callable[[], BodyState] | None = None) -> StepOutput:
+        """One period. ``body``: called right after the joints are read, the body's state at
+        that moment (None: unchanged)."""
         now = self.clock()
         dt = 0.0 if self._last_t is None else max(0.0, now - self._last_t)
         self._last_t = now
@@ -80,7 +81,7 @@ class ControlLoop:
             try:
                 self._reading = self.backend.read_state()
                 out = self.controller.tick(dt, self._reading.position, self._reading.velocity,
-                                           body)
+                                           None if body is None else body())
                 self.backend.write_goals(out.goals)
                 return StepOutput(self._reading, out.status)
             except HardwareError as exc:

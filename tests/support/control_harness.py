@@ -50,7 +50,7 @@ class Rig:
         self.backend.open()
         self.controller = Controller(head, policy, timing=timing,
                                      initial=self.backend.read_state().position,
-                                     compensate=compensate)
+                                     compensate=compensate, period_s=self.dt)
         self.loop = ControlLoop(self.backend, self.controller, clock=self.clock)
         self.ticks: list[Tick] = []
         self.goals_written: list[np.ndarray] = []
@@ -65,7 +65,8 @@ class Rig:
         self.step()
 
     def step(self) -> Tick:
-        out = self.loop.step(None if self.body is None else self.body(self.clock.t))
+        t = self.clock.t
+        out = self.loop.step(None if self.body is None else lambda: self.body(t))
         goals = self.goals_written[-1] if self.goals_written else out.reading.position
         tick = Tick(self.clock.t, out.reading.position.copy(), out.reading.velocity.copy(),
                     goals.copy(), out.status)
