@@ -213,10 +213,12 @@ def wait_outcome(client: GraphClient, request_id: int, timeout: float,
 
 
 def eye_camera(eye: str, head: HeadDescription, joints: np.ndarray,
-               intrinsics: m.CameraInfo | None) -> m.CameraInfo:
-    """The eye's camera at ``joints`` (pose by forward kinematics), with the intrinsics the
-    environment published, or the default eye camera's."""
-    pose = optical_pose(eye_poses(head, joints)[eye])
+               intrinsics: m.CameraInfo | None, base: np.ndarray | None = None
+               ) -> m.CameraInfo:
+    """The eye's camera at ``joints`` on the body at ``base`` (world_T_base; None: the
+    origin), posed by forward kinematics, with the intrinsics the environment published, or
+    the default eye camera's."""
+    pose = optical_pose(eye_poses(head, joints, base)[eye])
     if intrinsics is None:
         d = DEFAULT_EYE_CAMERA
         return camera_info(eye, int(d["width"]), int(d["height"]), d["fov_deg"], pose)
@@ -224,12 +226,13 @@ def eye_camera(eye: str, head: HeadDescription, joints: np.ndarray,
 
 
 def center_offsets(head: HeadDescription, joints: np.ndarray, target: np.ndarray,
-                   intrinsics: Mapping[str, m.CameraInfo | None]) -> dict[str, float | None]:
-    """Per eye: distance (pixels) of the target's projection from the image centre; None
-    when the target is behind that eye."""
+                   intrinsics: Mapping[str, m.CameraInfo | None],
+                   base: np.ndarray | None = None) -> dict[str, float | None]:
+    """Per eye: distance (pixels) of the target's projection from the image centre, the head
+    on the body at ``base``; None when the target is behind that eye."""
     out: dict[str, float | None] = {}
     for eye in EYES:
-        cam = eye_camera(eye, head, joints, intrinsics.get(eye))
+        cam = eye_camera(eye, head, joints, intrinsics.get(eye), base)
         if to_optical(target, cam)[2] <= 0:
             out[eye] = None
             continue
@@ -238,6 +241,7 @@ def center_offsets(head: HeadDescription, joints: np.ndarray, target: np.ndarray
     return out
 
 
-def eye_errors_deg(head: HeadDescription, joints: np.ndarray, target: np.ndarray
-                   ) -> dict[str, float]:
-    return {e: math.degrees(a) for e, a in eye_errors(head, joints, target).items()}
+def eye_errors_deg(head: HeadDescription, joints: np.ndarray, target: np.ndarray,
+                   base: np.ndarray | None = None) -> dict[str, float]:
+    """Per eye: the angle (deg) between its axis and the target, on the body at ``base``."""
+    return {e: math.degrees(a) for e, a in eye_errors(head, joints, target, base).items()}

@@ -1,22 +1,29 @@
-"""What the scenario runner watches on the graph: joint states and eye-camera intrinsics."""
+"""What the scenario runner watches on the graph: joint states, eye-camera intrinsics and the
+body's odometry."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
 
 from cambio import messages as m
 from cambio.kinematics import joint_vector
+from cambio.kinematics.body import BodyState, BodyTracker
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Latest
 
 
 class Observer:
-    """The latest joint state and eye-camera intrinsics seen on the graph."""
+    """The latest joint state, eye-camera intrinsics and body odometry seen on the graph."""
 
     def __init__(self, client: GraphClient):
         self.joints: m.JointState | None = None
+        self.odometry = BodyTracker()
+        client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry,
+                         lambda msg: self.odometry.take(msg, time.time(), client.log),
+                         queue=Latest(1))
         self.intrinsics: dict[str, m.CameraInfo | None] = {"left": None, "right": None}
         client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=Latest(1))
         for eye in self.intrinsics:
@@ -35,3 +42,7 @@ class Observer:
         if self.joints is None:
             raise RuntimeError("no /head/joint_states received from control")
         return joint_vector(self.joints.as_dict())
+
+    def body(self) -> BodyState:
+        """The body when the last joint state was read (the origin without odometry)."""
+        return self.odometry.at(self.joints.header.stamp if self.joints else time.time())

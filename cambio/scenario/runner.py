@@ -86,8 +86,9 @@ def run_target(client: GraphClient, seen: Observer, head: HeadDescription,
     if point is not None:
         try:
             p = np.asarray(point, dtype=float)
-            eye_error = eye_errors_deg(head, after, p)
-            offsets = center_offsets(head, after, p, seen.intrinsics)
+            base = seen.body().base
+            eye_error = eye_errors_deg(head, after, p, base)
+            offsets = center_offsets(head, after, p, seen.intrinsics, base)
         except (ValueError, ArithmeticError) as exc:  # a point the geometry cannot take
             eye_error = offsets = None
             reason = f"{reason}; no eye errors: {exc}".lstrip("; ")
