@@ -39,8 +39,8 @@ one stops the node, naming the problem) and written after each learned object, s
 objects survive restarts.
 
 Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState), ``/perception/features``
-(Features, latest only) and, in ``meeting``, ``/head/joint_states`` (JointState, latest only:
-where the agent's face is); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
+(Features, latest only) and, in ``meeting``, ``/head/joint_states`` and ``/body/odometry``
+(latest only: where the agent's face is, the head on its body); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
 ``/decision/recognition`` (Recognition) and, in ``meeting``, ``/avatars/<name>/joint_states``.
 """
 
@@ -57,6 +57,7 @@ from cambio import messages as m
 from cambio.decision import AssociativeMemory, Attempt
 from cambio.decision.meeting import face_toward
 from cambio.kinematics import JOINT_NAMES, HeadDescription, tilt_pose
+from cambio.kinematics.body import BodyTracker
 from cambio.messages import topics
 from cambio.render.scene import AvatarSpec
 from cambio.render.scene_message import avatars
@@ -79,7 +80,8 @@ class DecisionNode(Node):
                      when="in meeting mode, one per participant"))
     SUBSCRIBES = (Sub(topics.SCENE, m.Scene, Latest(1)), Sub(topics.GAZE_STATE, m.GazeState),
                   Sub(topics.FEATURES, m.Features, Latest(1)),
-                  Sub(topics.JOINT_STATES, m.JointState, Latest(1), when="in meeting mode"))
+                  Sub(topics.JOINT_STATES, m.JointState, Latest(1), when="in meeting mode"),
+                  Sub(topics.BODY_ODOMETRY, m.BodyOdometry, Latest(1), when="in meeting mode"))
     """Where to look next and recognition (see the module docstring)."""
 
     PARAMS = (
@@ -129,6 +131,7 @@ class DecisionNode(Node):
         self._agent_joints: dict[str, float] = dict.fromkeys(JOINT_NAMES, 0.0)
         self._sent: dict[str, tuple[np.ndarray, float]] = {}
         self._joints_sub = False
+        self._body = BodyTracker()  # the agent's body, for where its face is (meeting mode)
         if self.params["mode"] == "meeting":
             self._start_meeting()
         self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
@@ -287,6 +290,9 @@ class DecisionNode(Node):
         if not self._joints_sub:
             self._joints_sub = True
             self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
+            self.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry,
+                           lambda msg: self._body.take(msg, time.time(), self.log),
+                           queue=Latest(1))
         self._advertise_participants()
 
     def _advertise_participants(self) -> None:
@@ -312,8 +318,9 @@ class DecisionNode(Node):
         return self.scene.revision
 
     def turn_participants(self, now: float) -> None:
-        """Send each participant's joints facing the agent's face (between its eyes)."""
-        face = tilt_pose(self.head, self._agent_joints)[:3, 3]
+        """Send each participant's joints facing the agent's face (between its eyes, the head
+        on the agent's body)."""
+        face = tilt_pose(self.head, self._agent_joints, self._body.at(time.time()).base)[:3, 3]
         for av in self._participants:
             topic = topics.avatar_joint_states(av.name)
             if not self.has_subscribers(topic):
