@@ -375,3 +375,29 @@ def test_bag_info_of_a_torn_file_says_it_is_incomplete(tmp_path, capsys) -> None
     assert main(["bag", "info", str(path)]) == 0
     out = capsys.readouterr().out
     assert "INCOMPLETE" in out and "/cambio/env/left/image" in out
+
+
+def test_the_head_rides_on_the_body_of_the_odometry_converted_before() -> None:
+    """world → body → neck ...: the eye frames where the tests' own chain puts them on a body
+    moved and turned by /body/odometry (the origin before any)."""
+    from tests.support.body_chain import eye_centre_and_axis
+
+    conv = ViewConverter()
+    odom = m.BodyOdometry(x=2.0, y=-1.0, yaw=2.0, vx=0.5)
+    odom.header.stamp = 100.0
+    assert conv.convert(m.topics.BODY_ODOMETRY, odom)[0].schema_encoding == "jsonschema"
+    joints = {"neck_pan": 0.4, "neck_tilt": 0.1, "eye_tilt": -0.05, "left_eye_pan": 0.1,
+              "right_eye_pan": 0.2}
+    msg = m.JointState(name=list(joints), position=list(joints.values()), velocity=[0.0] * 5)
+    msg.header.stamp = 100.1  # the body 5 cm on along x
+    tf = FrameTransforms.FromString(next(v.data for v in conv.convert(m.topics.JOINT_STATES, msg)
+                                         if v.topic == "/tf"))
+    edges = {t.child_frame_id: (t.parent_frame_id, pose_of(t)) for t in tf.transforms}
+    assert edges["body"][0] == "world" and edges["neck"][0] == "body"
+    pose, frame = np.eye(4), "left_eye"
+    while frame != "world":
+        parent, edge = edges[frame]
+        pose, frame = edge @ pose, parent
+    centre, axis = eye_centre_and_axis((2.05, -1.0, 2.0), joints, "left")
+    np.testing.assert_allclose(pose[:3, 3], centre, atol=1e-6)
+    np.testing.assert_allclose(pose[:3, 0], axis, atol=1e-6)

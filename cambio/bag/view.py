@@ -16,6 +16,7 @@ Image on ``/env/CAM/image``        ``/env/CAM/image``              foxglove.RawI
 Depth on ``/env/CAM/depth``        ``/env/CAM/depth``              foxglove.RawImage (32FC1, m)
 JointState                         the same topic                  foxglove.JointStates
 JointState on /head/joint_states   also ``/tf``                    foxglove.FrameTransforms
+BodyOdometry                       the same topic                  JSON (cambio.BodyOdometry)
 Image of the overview camera       also ``/tf``                    foxglove.FrameTransforms
 GazeTarget                         the same topic                  foxglove.PointCloud
 GazeState                          the same topic                  JSON (cambio.GazeState)
@@ -23,8 +24,9 @@ GazeState                          the same topic                  JSON (cambio.
 any other message                  the same topic                  JSON (cambio.TYPE)
 =================================  ==============================  ==========================
 
-Frames (REP 103; optical frames z forward, x right, y down): ``world`` → ``neck`` (after neck
-pan and tilt) → ``eye_tilt`` → ``left_eye`` / ``right_eye`` (optical axis +x) →
+Frames (REP 103; optical frames z forward, x right, y down): ``world`` → ``body`` (the body
+the head rides on, where the latest ``/body/odometry`` converted puts it at the joint state's
+stamp; the world origin before any) → ``neck`` (after neck pan and tilt) → ``eye_tilt`` → ``left_eye`` / ``right_eye`` (optical axis +x) →
 ``left_optical`` / ``right_optical``, and ``world`` → ``overview_optical``. Images carry the
 frame ``CAM_optical``. Calibrations use the ROS/Foxglove pixel convention (integer
 coordinates at pixel centres), so their cx, cy are cambio's minus 0.5.
@@ -57,6 +59,7 @@ from google.protobuf import descriptor_pb2
 from google.protobuf.message import Message as ProtoMessage
 from google.protobuf.timestamp_pb2 import Timestamp
 
+from cambio.kinematics.body import BodyTracker
 from cambio.kinematics.head import (
     EYES,
     HeadDescription,
@@ -65,7 +68,17 @@ from cambio.kinematics.head import (
     optical_pose,
     tilt_pose,
 )
-from cambio.messages import Depth, GazeState, GazeTarget, Image, JointState, Message, Struct, topics
+from cambio.messages import (
+    BodyOdometry,
+    Depth,
+    GazeState,
+    GazeTarget,
+    Image,
+    JointState,
+    Message,
+    Struct,
+    topics,
+)
 
 TF_TOPIC = "/tf"
 WORLD = "world"
@@ -94,6 +107,7 @@ class ViewConverter:
 
     def __init__(self, head: HeadDescription | None = None):
         self.head = head or HeadDescription()
+        self.body = BodyTracker()
 
     def convert(self, topic: str, msg: Message) -> list[ViewMessage]:
         """The viewable messages for ``msg`` received on ``topic`` (stamped as the message)."""
@@ -119,18 +133,25 @@ class ViewConverter:
             return out
         if isinstance(msg, GazeTarget):
             return [_proto(topic, _point(stamp, msg.point))]
+        if isinstance(msg, BodyOdometry) and topic == topics.BODY_ODOMETRY:
+            self.body.update(msg, msg.header.stamp)  # a refused one leaves the body where it was
         out = [json_message(topic, msg)]
         if isinstance(msg, GazeState) and msg.fixation is not None:
             out.append(_proto(_sibling(topic, "fixation", keep=True), _point(stamp, msg.fixation)))
         return out
 
-    def head_transforms(self, stamp: Timestamp, joints: dict[str, float]) -> FrameTransforms:
-        """world → neck → eye_tilt → each eye → its optical frame, from the head's forward
-        kinematics at ``joints`` (rad)."""
-        neck = neck_pose(self.head, joints)
-        tilt = tilt_pose(self.head, joints)
-        eyes = eye_poses(self.head, joints)
-        chain = [(WORLD, "neck", neck), ("neck", "eye_tilt", np.linalg.inv(neck) @ tilt)]
+    def head_transforms(self, stamp: Timestamp, joints: dict[str, float],
+                        base: np.ndarray | None = None) -> FrameTransforms:
+        """world → body → neck → eye_tilt → each eye → its optical frame, from the head's
+        forward kinematics at ``joints`` (rad) on the body at ``base`` (world_T_base; None: the
+        body where the odometry converted so far puts it at ``stamp``)."""
+        if base is None:
+            base = self.body.at(stamp.seconds + stamp.nanos * 1e-9).base
+        neck = neck_pose(self.head, joints, base)
+        tilt = tilt_pose(self.head, joints, base)
+        eyes = eye_poses(self.head, joints, base)
+        chain = [(WORLD, "body", base), ("body", "neck", np.linalg.inv(base) @ neck),
+                 ("neck", "eye_tilt", np.linalg.inv(neck) @ tilt)]
         for eye, pose in eyes.items():
             chain.append(("eye_tilt", f"{eye}_eye", np.linalg.inv(tilt) @ pose))
             chain.append((f"{eye}_eye", optical_frame(eye),
