@@ -8,8 +8,9 @@ walk loses it by degrees.
 Each tick sends the pose for the next tick's time, one control period on. A tick that this
 (shared, 2-core) machine runs late or early reads the joints at another time than the one they
 were sent for, with the neck and body moved on (or not yet); such a tick is allowed what the
-timing explains, (neck speed + the ball's angular speed) × |period − control period|, on top
-of the 0.3°, and most ticks must come on time."""
+timing explains, (neck speed + the ball's angular speed) × |period − control period| for it
+and for the tick before it (whose larger step the eyes may still be making), on top of the
+0.3°, and most ticks must come on time."""
 
 from __future__ import annotations
 
@@ -90,7 +91,7 @@ def _body_at(odometry: list[m.BodyOdometry], t: float) -> tuple[float, float, fl
 
 def _walk(client: GraphClient, target) -> tuple[np.ndarray, np.ndarray]:
     """Walk from START at 1 m/s: per joint state, the worst eye's error (deg) and what this
-    machine's scheduling allows on top of the bound (deg; see :func:`_timing_allowance`)."""
+    machine's scheduling allows on top of the bound (deg; see :func:`_off_time`)."""
     for topic in (topics.JOINT_STATES, topics.BODY_ODOMETRY):
         client.inbox[client.topic(topic)].clear()
     assert client.node_request("walker", {"op": "set_param", "name": "speed",
@@ -102,16 +103,19 @@ def _walk(client: GraphClient, target) -> tuple[np.ndarray, np.ndarray]:
     assert len(states) > 0.8 * RATE_HZ * WALK_S  # control ticked at about its rate throughout
     end = _body_at(odometry, states[-1].header.stamp)
     assert math.hypot(end[0] - START[0], end[1] - START[1]) > 1.5  # it did walk
-    errors, allowance = [], [0.0]
+    errors = []
     for s in states:
         body = _body_at(odometry, s.header.stamp)
         errors.append(max(eye_error(body, s.position, e, target) for e in ("left", "right")))
-    for before, s in zip(states[:-1], states[1:], strict=True):
-        allowance.append(_timing_allowance(odometry, target, before, s))
+    off = [0.0] + [_off_time(odometry, target, before, s)
+                   for before, s in zip(states[:-1], states[1:], strict=True)]
+    # a tick off time also leaves the eyes a larger step to make, which may take them into the
+    # next period: each tick is allowed its own timing's share and its predecessor's
+    allowance = np.array(off) + np.array([0.0, *off[:-1]])
     return np.degrees(errors), np.degrees(allowance)
 
 
-def _timing_allowance(odometry, target, before: m.JointState, s: m.JointState) -> float:
+def _off_time(odometry, target, before: m.JointState, s: m.JointState) -> float:
     """A tick that comes late or early (this machine's scheduling) reads the joints at another
     time than the one the previous tick sent them for: the error may grow by at most (neck
     speed + the target's angular speed seen from the moving body) × the difference (rad)."""
