@@ -62,6 +62,8 @@ def test_walking_past_an_object_keeps_it_fixated_at_every_tick(policy: str, rate
     assert max(pans) - min(pans) > math.radians(50)  # the neck did turn
     assert ticks[-1].status.phase == "fixated"
     assert max(ticks[-1].status.eye_error.values()) <= math.radians(HOLD_DEG)
+    lower, upper = HEAD.joint_bounds()
+    assert all(np.all(t.goals >= lower) and np.all(t.goals <= upper) for t in ticks)
 
 
 @pytest.mark.parametrize("rate_hz", [100.0, 250.0])
@@ -107,3 +109,20 @@ def test_a_still_body_away_from_the_origin_fixates_as_exactly_as_one_at_it() -> 
     at_origin = Rig()
     ref, _ = at_origin.fixate(local)
     np.testing.assert_allclose(ticks[-1].position, ref[-1].position, atol=1e-9)
+
+
+def _neck_onset_versions(policy: str) -> list[float]:
+    """The eyes' version (deg) at each neck turn's onset after the first fixation."""
+    _, ticks, _ = walk(policy, 100.0, straight(-1.5, 1.0), np.array([0.0, 1.5, 0.1]), 2.4)
+    done = next(i for i, t in enumerate(ticks) if "motion_done" in t.status.events)
+    return [math.degrees(0.5 * (a.position[3] + a.position[4]))
+            for a, b in zip(ticks[done:-1], ticks[done + 1:], strict=True)
+            if abs(a.velocity[0]) < 1e-9 < abs(b.velocity[0])]
+
+
+def test_the_neck_turns_by_the_policys_rule_while_walking() -> None:
+    # thesis: only once the eyes could not reach (judged where the body will be when the turn
+    # ends); human: as soon as they leave their comfortable range, so earlier and more often
+    thesis, human = _neck_onset_versions("thesis"), _neck_onset_versions("human")
+    assert thesis and human and len(human) > len(thesis)
+    assert min(thesis) > max(human)
