@@ -140,7 +140,6 @@ class ControlNode(Node):
             self.request_shutdown(2)
             return
         self.subscribe(topics.GAZE_TARGET, m.GazeTarget, self.on_target, queue=KeepAll())
-        self.body = BodyTracker(p["odometry_extrapolation_s"])
         self.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry,
                        lambda msg: self.body.take(msg, self.now(), self.log), queue=Latest(1))
         self.timer(p["rate_hz"], self.tick)
@@ -163,6 +162,7 @@ class ControlNode(Node):
         controller = Controller(self.head, p["policy"], timing=self._timing(), initial=start,
                                 compensate=p["body_compensation"], period_s=1.0 / p["rate_hz"])
         self.loop = ControlLoop(self.backend, controller, log=self.log)
+        self.body = BodyTracker(p["odometry_extrapolation_s"])
         self._held: tuple[list[float], int] | None = None  # a target held for a silent source
         self._target_object: tuple[list[float] | None, str] = (None, "")  # point, its object
         self._sources: set[str] = set()

@@ -187,7 +187,7 @@ def test_a_control_period_that_raises_is_answered_with_fault_and_the_next_one_go
     try:
         node.loop.set_target(FAR, 401)
         real_step = node.loop.step
-        node.loop.step = lambda: (_ for _ in ()).throw(OverflowError("math range error"))
+        node.loop.step = lambda *_: (_ for _ in ()).throw(OverflowError("math range error"))
         node.tick()
         states = [msg for topic, msg in sent if topic == topics.GAZE_STATE]
         assert [(s.phase, s.request_id) for s in states] == [("fault", 401)]
