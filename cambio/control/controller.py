@@ -15,8 +15,8 @@ have.
 
 The body (gaze while walking): each tick may carry the body's state at the tick's time
 (:class:`~cambio.kinematics.body.BodyState`, world frame). With ``compensate`` the controller
-plans and solves from the body extrapolated, at its velocity, to the next tick (the measured
-period), the way the vestibulo-ocular reflex uses head velocity: the planned eye goals get the
+plans and solves from the body extrapolated, at its velocity, to the next tick (one control
+period on), the way the vestibulo-ocular reflex uses head velocity: the planned eye goals get the
 counter-rotation the body's motion since planning calls for, and once fixated the eyes hold
 the point exactly from the predicted neck and body. When the point is about to leave the
 eyes' range (judged where the body will be when a neck move would end), the neck turns by the
@@ -475,9 +475,7 @@ class Controller:
         measured_in = self.body_base if self.compensate else self.base
         errors = eye_errors(self.head, q, self._aim, measured_in)
         tolerance = math.radians(self.timing.eye_done_deg)
-        # walking, the eye goals lead the measured eyes by a period: the errors judge them
-        joints = NECK_JOINTS if self._walking else range(5)
-        if self._within(q, goals, joints) and max(errors.values()) <= tolerance:
+        if self._within(q, goals, range(5)) and max(errors.values()) <= tolerance:
             self._motion = None
             if any(s.vor for s in motion.plan.stages):
                 self._holding = (motion.plan.goal[:2].copy(),
