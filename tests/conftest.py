@@ -14,6 +14,10 @@ from typing import Any
 
 import pytest
 
+LIBRARY_LOOKUP = "/sbin/ldconfig -p"
+"""What ``ctypes.util.find_library`` runs to find a shared library (the first GL context of a
+process looks up EGL so): a lookup, not a process of the graph's."""
+
 
 @pytest.fixture(autouse=True)
 def _processes_are_marked(request: pytest.FixtureRequest,
@@ -25,7 +29,9 @@ def _processes_are_marked(request: pytest.FixtureRequest,
     original = subprocess.Popen.__init__
 
     def recording_init(self: subprocess.Popen, args: Any, *rest: Any, **kwargs: Any) -> None:
-        started.append(" ".join(map(str, args)) if isinstance(args, (list, tuple)) else str(args))
+        command = " ".join(map(str, args)) if isinstance(args, (list, tuple)) else str(args)
+        if not command.startswith(LIBRARY_LOOKUP):
+            started.append(command)
         original(self, args, *rest, **kwargs)
 
     monkeypatch.setattr(subprocess.Popen, "__init__", recording_init)
