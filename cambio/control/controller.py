@@ -292,6 +292,11 @@ class Controller:
             goals[list(EYE_JOINTS)] += (now.joints(*neck) - then.joints(*neck))[list(EYE_JOINTS)]
 
     def _tracking_wanted(self) -> bool:
+        """Whether to hold the fixated point from the moving body this tick (starting to when
+        the body moves under a fixation; never with compensation off)."""
+        if not self.compensate:
+            self._tracking = None
+            return False
         if self._tracking is None and self._walking and self.phase == Phase.FIXATED \
                 and self._aim is not None:
             self._holding = None
