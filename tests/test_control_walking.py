@@ -126,3 +126,20 @@ def test_the_neck_turns_by_the_policys_rule_while_walking() -> None:
     thesis, human = _neck_onset_versions("thesis"), _neck_onset_versions("human")
     assert thesis and human and len(human) > len(thesis)
     assert min(thesis) > max(human)
+
+
+def test_a_fixation_made_standing_is_held_once_the_body_starts_walking() -> None:
+    target = np.array([0.5, 2.0, 0.0])
+
+    def body(t: float) -> BodyState:  # still for a second, then 1 m/s along +x
+        walked = max(0.0, t - 1.0)
+        return BodyState(-1.0 + walked, 0.0, 0.0, 1.0 if t >= 1.0 else 0.0, 0.0, 0.0)
+
+    rig = Rig(body=body)
+    ticks, settle = rig.fixate(target)
+    assert settle is not None and ticks[-1].t < 1.0
+    walking = [t for t in rig.run(3.0) if t.t >= 1.0]
+    errors = [max(eye_error((body(t.t).x, 0.0, 0.0), t.position, e, target)
+                  for e in ("left", "right")) for t in walking]
+    assert math.degrees(max(errors)) <= HOLD_DEG
+    assert all(t.status.phase == "fixated" for t in walking)
