@@ -141,7 +141,7 @@ class ControlNode(Node):
             return
         self.subscribe(topics.GAZE_TARGET, m.GazeTarget, self.on_target, queue=KeepAll())
         self.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry,
-                       lambda msg: self.body.take(msg, self.now(), self.log), queue=Latest(1))
+                       self.body.listener(self.now, self.log), queue=Latest(1))
         self.timer(p["rate_hz"], self.tick)
         self.log.info("control up: %s backend, %s policy, %.0f Hz", p["backend"], p["policy"],
                       p["rate_hz"])

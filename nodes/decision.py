@@ -291,8 +291,7 @@ class DecisionNode(Node):
             self._joints_sub = True
             self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
             self.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry,
-                           lambda msg: self._body.take(msg, time.time(), self.log),
-                           queue=Latest(1))
+                           self._body.listener(time.time, self.log), queue=Latest(1))
         self._advertise_participants()
 
     def _advertise_participants(self) -> None:

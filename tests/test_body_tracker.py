@@ -82,3 +82,11 @@ def test_the_extrapolation_bound_is_checked() -> None:
     with pytest.raises(ValueError, match="max_extrapolation_s"):
         BodyTracker(-1.0)
     assert BodyTracker(0.0).at(NOW) == AT_ORIGIN
+
+
+def test_a_listener_takes_each_message_at_its_clock() -> None:
+    tracker = BodyTracker()
+    on_odometry = tracker.listener(lambda: NOW, logging.getLogger("test.body"))
+    on_odometry(odom(x=1.5))
+    on_odometry(odom(stamp=NOW + 30.0, x=9.0))  # ahead of the listener's clock: refused
+    assert tracker.at(NOW).x == 1.5 and tracker.refused == 1

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -112,6 +113,13 @@ class BodyTracker:
             self._logged_at = now
             log.warning("body odometry ignored (%d so far): %s", self.refused, problem)
         return False
+
+    def listener(self, clock: Callable[[], float], log: logging.Logger
+                 ) -> Callable[[BodyOdometry], None]:
+        """A subscription callback that :meth:`take` s each message at ``clock()`` (s)."""
+        def on_odometry(msg: BodyOdometry) -> None:
+            self.take(msg, clock(), log)
+        return on_odometry
 
     def update(self, msg: BodyOdometry, now: float) -> str | None:
         """Take ``msg`` as the latest odometry; returns why it was refused (and kept nothing),

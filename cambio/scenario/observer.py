@@ -22,8 +22,7 @@ class Observer:
         self.joints: m.JointState | None = None
         self.odometry = BodyTracker()
         client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry,
-                         lambda msg: self.odometry.take(msg, time.time(), client.log),
-                         queue=Latest(1))
+                         self.odometry.listener(time.time, client.log), queue=Latest(1))
         self.intrinsics: dict[str, m.CameraInfo | None] = {"left": None, "right": None}
         client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=Latest(1))
         for eye in self.intrinsics:
