@@ -15,6 +15,7 @@ from tests.support.body_chain import eye_error
 from tests.support.control_harness import HEAD, Rig
 
 HOLD_DEG = 0.3
+STILL = math.radians(2.0)  # rad/s: a neck slower than this is between turns
 
 
 def straight(x0: float, speed: float, y: float = 0.0, yaw: float = 0.0):
@@ -117,7 +118,7 @@ def _neck_onset_versions(policy: str) -> list[float]:
     done = next(i for i, t in enumerate(ticks) if "motion_done" in t.status.events)
     return [math.degrees(0.5 * (a.position[3] + a.position[4]))
             for a, b in zip(ticks[done:-1], ticks[done + 1:], strict=True)
-            if abs(a.velocity[0]) < 1e-9 < abs(b.velocity[0])]
+            if abs(a.velocity[0]) < STILL < abs(b.velocity[0])]
 
 
 def test_the_neck_turns_by_the_policys_rule_while_walking() -> None:

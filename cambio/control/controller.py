@@ -61,7 +61,7 @@ from .policy import (
     try_solve,
 )
 from .targets import Rejection, as_point, planning_point
-from .timing import TimingConfig
+from .timing import MIN_JERK_PEAK_VELOCITY, TimingConfig
 
 EVENTS = ("saccade_onset", "saccade_done", "motion_done")
 
@@ -350,14 +350,34 @@ class Controller:
         future = extrapolate(self.body, horizon).base
         turn = self.policy.walking_neck(self.head, self._aim, tr.neck, self.timing, future)
         if isinstance(turn, np.ndarray):
-            self._start_neck_turn(tr, turn)
+            self._start_neck_turn(tr, turn, gentle=tr.settled)
 
-    def _start_neck_turn(self, tr: _Tracking, neck: np.ndarray) -> None:
+    def _start_neck_turn(self, tr: _Tracking, neck: np.ndarray, gentle: bool = False) -> None:
+        """A neck turn toward ``neck``, with the policy's timing; ``gentle`` (the eyes hold
+        the point): slowed so that its peak speed stays near what following the point takes
+        (at least a pursuit's), since a turn much faster than the point moves makes the gaze
+        depend on each period's timing, which the eyes' counter-rotation samples."""
         start = self.command.copy()
         goal = start.copy()
         goal[list(NECK_JOINTS)] = self.head.clamp_joints(np.r_[neck, goal[2:]])[:2]
-        tr.move = neck_track(self.head, self.timing, NECK_JOINTS, start, goal)
+        move = neck_track(self.head, self.timing, NECK_JOINTS, start, goal)
+        if gentle:
+            amplitude = float(np.hypot(*(goal[list(NECK_JOINTS)] - start[list(NECK_JOINTS)])))
+            speed = max(math.radians(self.timing.pursuit_velocity_deg_s),
+                        2.0 * self._sweep_rate())
+            move = dataclasses.replace(move, duration=max(
+                move.duration, MIN_JERK_PEAK_VELOCITY * amplitude / speed))
+        tr.move = move
         tr.start, tr.t0, tr.neck = start, self.t, goal[list(NECK_JOINTS)]
+
+    def _sweep_rate(self) -> float:
+        """How fast (rad/s) the point's bearing turns as seen from the moving body."""
+        b = self.body
+        r = self._aim[:2] - (b.x, b.y)
+        distance2 = float(r @ r)
+        if distance2 <= 0.0:
+            return abs(b.yaw_rate)
+        return abs(b.vx * r[1] - b.vy * r[0]) / distance2 + abs(b.yaw_rate)
 
     def _advance(self, motion: _Motion, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         stages = motion.plan.stages
