@@ -42,8 +42,8 @@ one stops the node, naming the problem) and written after each learned object, s
 objects survive restarts.
 
 Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState), ``/perception/features``
-(Features, latest only) and, in ``meeting``, ``/head/joint_states`` (JointState, latest only:
-where the agent's face is); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
+(Features, latest only) and, in ``meeting``, ``/head/joint_states`` and ``/body/odometry``
+(latest only: where the agent's face is, the head on its body); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
 ``/decision/recognition`` (Recognition) and, in ``meeting``, ``/avatars/<name>/joint_states``.
 In ``tour`` it also subscribes ``/body/odometry`` (BodyOdometry, latest) and
 ``/navigation/state`` (NavigationState) and publishes ``/navigation/goal`` (NavigationGoal).
@@ -63,6 +63,7 @@ from cambio.decision import AssociativeMemory, Attempt
 from cambio.decision.meeting import face_toward
 from cambio.decision.tour import Tour
 from cambio.kinematics import JOINT_NAMES, HeadDescription, tilt_pose
+from cambio.kinematics.body import BodyTracker
 from cambio.messages import topics
 from cambio.render.scene import AvatarSpec
 from cambio.render.scene_message import avatars
@@ -87,7 +88,8 @@ class DecisionNode(Node):
     SUBSCRIBES = (Sub(topics.SCENE, m.Scene, Latest(1)), Sub(topics.GAZE_STATE, m.GazeState),
                   Sub(topics.FEATURES, m.Features, Latest(1)),
                   Sub(topics.JOINT_STATES, m.JointState, Latest(1), when="in meeting mode"),
-                  Sub(topics.BODY_ODOMETRY, m.BodyOdometry, Latest(1), when="in tour mode"),
+                  Sub(topics.BODY_ODOMETRY, m.BodyOdometry, Latest(1),
+                      when="in meeting and tour modes"),
                   Sub(topics.NAVIGATION_STATE, m.NavigationState, when="in tour mode"))
     """Where to look next and recognition (see the module docstring)."""
 
@@ -139,6 +141,7 @@ class DecisionNode(Node):
         self._sent: dict[str, tuple[np.ndarray, float]] = {}
         self._joints_sub = False
         self.tour: Tour | None = None
+        self._body = BodyTracker()  # the agent's body, for where its face is (meeting mode)
         if self.params["mode"] == "meeting":
             self._start_meeting()
         if self.params["mode"] == "tour":
@@ -326,6 +329,8 @@ class DecisionNode(Node):
         if not self._joints_sub:
             self._joints_sub = True
             self.subscribe(topics.JOINT_STATES, m.JointState, self.on_joints, queue=Latest(1))
+            self.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry,
+                           self._body.listener(time.time, self.log), queue=Latest(1))
         self._advertise_participants()
 
     def _advertise_participants(self) -> None:
@@ -351,8 +356,9 @@ class DecisionNode(Node):
         return self.scene.revision
 
     def turn_participants(self, now: float) -> None:
-        """Send each participant's joints facing the agent's face (between its eyes)."""
-        face = tilt_pose(self.head, self._agent_joints)[:3, 3]
+        """Send each participant's joints facing the agent's face (between its eyes, the head
+        on the agent's body)."""
+        face = tilt_pose(self.head, self._agent_joints, self._body.at(time.time()).base)[:3, 3]
         for av in self._participants:
             topic = topics.avatar_joint_states(av.name)
             if not self.has_subscribers(topic):

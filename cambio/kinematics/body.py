@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -113,6 +114,13 @@ class BodyTracker:
             log.warning("body odometry ignored (%d so far): %s", self.refused, problem)
         return False
 
+    def listener(self, clock: Callable[[], float], log: logging.Logger
+                 ) -> Callable[[BodyOdometry], None]:
+        """A subscription callback that :meth:`take` s each message at ``clock()`` (s)."""
+        def on_odometry(msg: BodyOdometry) -> None:
+            self.take(msg, clock(), log)
+        return on_odometry
+
     def update(self, msg: BodyOdometry, now: float) -> str | None:
         """Take ``msg`` as the latest odometry; returns why it was refused (and kept nothing),
         or None."""
@@ -139,6 +147,11 @@ class BodyTracker:
     def stale(self, t: float) -> bool:
         """Whether the latest odometry is older than the extrapolation bound at ``t``."""
         return self.stamp is not None and t - self.stamp > self.max_extrapolation_s
+
+
+def extrapolate(b: BodyState, dt: float) -> BodyState:
+    """``b`` ``dt`` s later at constant velocity (world-frame vx, vy; yaw_rate)."""
+    return _moved(b, dt, still=False)
 
 
 def _moved(b: BodyState, dt: float, still: bool) -> BodyState:

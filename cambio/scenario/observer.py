@@ -1,14 +1,16 @@
-"""What the scenario runner watches on the graph: joint states, eye-camera intrinsics and
-the body's odometry."""
+"""What the scenario runner watches on the graph: joint states, eye-camera intrinsics and the
+body's odometry."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
 
 from cambio import messages as m
 from cambio.kinematics import joint_vector
+from cambio.kinematics.body import BodyState, BodyTracker
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Latest
 from cambio.runtime.wiring import QueuePolicy
@@ -24,7 +26,8 @@ class Observer:
     def __init__(self, client: GraphClient, joints_queue: QueuePolicy = LATEST,
                  odometry_queue: QueuePolicy = LATEST):
         self.joints: m.JointState | None = None
-        self.odometry: m.BodyOdometry | None = None
+        self.odometry = BodyTracker()
+        self._take_odometry = self.odometry.listener(time.time, client.log)
         self.intrinsics: dict[str, m.CameraInfo | None] = {"left": None, "right": None}
         client.subscribe(topics.JOINT_STATES, m.JointState, self._on_joints, queue=joints_queue)
         client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self._on_odometry,
@@ -36,12 +39,13 @@ class Observer:
         self.joints = msg
 
     def _on_odometry(self, msg: m.BodyOdometry) -> None:
-        self.odometry = msg
+        """Checked by the body tracker (a bad one is logged and ignored)."""
+        self._take_odometry(msg)
 
-    def body(self) -> list[float] | None:
+    def body_pose(self) -> list[float] | None:
         """The body's last pose [x, y, yaw] (m, rad; world frame), None before any odometry."""
-        o = self.odometry
-        return None if o is None else [o.x, o.y, o.yaw]
+        b = self.odometry.latest
+        return None if b is None else [b.x, b.y, b.yaw]
 
     def _camera(self, eye: str) -> Callable[[m.Depth], None]:
         def store(msg: m.Depth) -> None:
@@ -53,3 +57,7 @@ class Observer:
         if self.joints is None:
             raise RuntimeError("no /head/joint_states received from control")
         return joint_vector(self.joints.as_dict())
+
+    def body(self) -> BodyState:
+        """The body when the last joint state was read (the origin without odometry)."""
+        return self.odometry.at(self.joints.header.stamp if self.joints else time.time())

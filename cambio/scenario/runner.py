@@ -93,8 +93,9 @@ def run_target(client: GraphClient, seen: Observer, head: HeadDescription,
     if point is not None:
         try:
             p = np.asarray(point, dtype=float)
-            eye_error = eye_errors_deg(head, after, p)
-            offsets = center_offsets(head, after, p, seen.intrinsics)
+            base = seen.body().base
+            eye_error = eye_errors_deg(head, after, p, base)
+            offsets = center_offsets(head, after, p, seen.intrinsics, base)
         except (ValueError, ArithmeticError) as exc:  # a point the geometry cannot take
             eye_error = offsets = None
             reason = f"{reason}; no eye errors: {exc}".lstrip("; ")
@@ -104,7 +105,7 @@ def run_target(client: GraphClient, seen: Observer, head: HeadDescription,
         eye_error_deg=eye_error, center_offset_px=offsets,
         settle_time_s=round(elapsed, 4) if status == "fixated" else None,
         moved=[n for i, n in enumerate(JOINT_NAMES) if abs(after[i] - before[i]) > MOVED_RAD[i]],
-        expect=target.expect, body=seen.body())
+        expect=target.expect, body=seen.body_pose())
 
 
 def run_walk(client: GraphClient, seen: Observer, target: ScenarioTarget, spec: WalkSpec
@@ -123,7 +124,7 @@ def run_walk(client: GraphClient, seen: Observer, target: ScenarioTarget, spec: 
         settle_time_s=round(out.elapsed, 4) if state is not None and state.phase == "arrived"
         else None,
         moved=[n for i, n in enumerate(JOINT_NAMES) if abs(after[i] - before[i]) > MOVED_RAD[i]],
-        expect=target.expect, body=seen.body())
+        expect=target.expect, body=seen.body_pose())
 
 
 class ScenarioAborted(RuntimeError):
