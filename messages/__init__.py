@@ -1,6 +1,7 @@
 """Typed messages and the wire format (see :mod:`cambio.messages.wire`)."""
 
 from . import topics
+from .attention import Saliency, SearchResult, SearchStatus
 from .base import (
     ArraySpec,
     FieldTypeError,
@@ -64,5 +65,5 @@ __all__ = [
     "SchemaVersionError", "Struct", "TruncatedMessageError", "array_field", "decode", "encode",
     "message_type", "message_types", "point_problem", "register", "topics",
     "BodyOdometry", "FINAL_NAVIGATION_PHASES", "GoalKind", "MAX_BODY_SPEED_M_S", "NavigationGoal",
-    "NavigationPhase", "NavigationState",
+    "NavigationPhase", "NavigationState", "Saliency", "SearchResult", "SearchStatus",
 ]

@@ -22,6 +22,11 @@ Publishes:
   latest ``/env/scene``'s, or the request's own ``revision`` if later) or newer; waiting for
   them (within ``request_wait_s``) is part of the request, so a look after a scene change or
   an avatar's move never uses a frame from before it.
+- ``/perception/saliency`` (Saliency): the bottom-up saliency map of each camera in
+  ``saliency_cameras`` (the left eye's by default), at most ``saliency_rate_hz`` times a
+  second, of the latest image not mapped yet, with its strongest points and, for an eye, the
+  features of the attention window at each (:mod:`cambio.vision.saliency`): what the decision
+  node's ``saliency`` and ``search`` modes look at, and the viewer shows.
 - ``/perception/fovea`` (Fovea: 2×4×32×32 grey levels) and ``/perception/features``
   (Features: 102 values, the thesis' 96 grey-level statistics and the fixated spot's colour
   in each eye, layout in the message: :mod:`cambio.vision.features`; with how far the frames'
@@ -75,10 +80,13 @@ with the node's clock and parameters.
 
 from __future__ import annotations
 
+import math
+
 from cambio import messages as m
 from cambio.messages import topics
 from cambio.runtime import KeepAll, Latest, Node, Param, Pub, Sub
 from cambio.vision.resolver import Output, Resolver
+from cambio.vision.saliency import saliency_message
 
 TICK_HZ = 50.0
 """Rate of the node's housekeeping tick (waiting requests, features rate, step timeouts)."""
@@ -92,7 +100,8 @@ class PerceptionNode(Node):
 
     TYPE = "perception"
     PUBLISHES = (Pub(topics.GAZE_TARGET, m.GazeTarget), Pub(topics.GAZE_STATE, m.GazeState),
-                 Pub(topics.FOVEA, m.Fovea), Pub(topics.FEATURES, m.Features))
+                 Pub(topics.FOVEA, m.Fovea), Pub(topics.FEATURES, m.Features),
+                 Pub(topics.SALIENCY, m.Saliency))
     SUBSCRIBES = (*(Sub(topics.image_topic(cam), m.Image, Latest(1)) for cam in topics.CAMERAS),
                   *(Sub(topics.depth_topic(cam), m.Depth, Latest(1)) for cam in topics.CAMERAS),
                   Sub(topics.SCENE, m.Scene, Latest(1)), Sub(topics.GAZE_STATE, m.GazeState),
@@ -118,6 +127,11 @@ class PerceptionNode(Node):
         Param("step_timeout_s", float, 3.0, "wait for control to fixate an intermediate step "
               "(disparity, or turning toward an object out of view) and for eye frames taken "
               "there (s)", min=0.1),
+        Param("saliency_cameras", list, ["left"], "cameras whose saliency maps are published "
+              "on /perception/saliency"),
+        Param("saliency_rate_hz", float, 4.0, "most saliency maps a second, per camera "
+              "(0 = none)", min=0.0),
+        Param("saliency_peaks", int, 8, "salient points listed with each map", min=1, max=64),
         Param("step_fixation_tol_deg", float, 0.25, "eye frames count as taken at a step's "
               "fixation when both optical axes pass this close to its point (deg)", min=0.001),
     )
@@ -125,6 +139,8 @@ class PerceptionNode(Node):
     def on_start(self) -> None:
         # the resolver reads self.params at each call: `cambio param set` takes effect at once
         self.resolver = Resolver(self.params, self.log)
+        self._unmapped: dict[str, m.Image] = {}
+        self._mapped_at: dict[str, float] = {}
         for cam in topics.CAMERAS:
             self.subscribe(topics.image_topic(cam), m.Image,
                            lambda msg, c=cam: self.on_image(c, msg), queue=Latest(1))
@@ -141,6 +157,8 @@ class PerceptionNode(Node):
 
     def on_image(self, camera: str, msg: m.Image) -> None:
         self._emit(self.resolver.on_image(camera, msg, self.now()))
+        if camera in self.params["saliency_cameras"]:
+            self._unmapped[camera] = msg
 
     def on_depth(self, camera: str, msg: m.Depth) -> None:
         self._emit(self.resolver.on_depth(camera, msg, self.now()))
@@ -153,6 +171,16 @@ class PerceptionNode(Node):
 
     def tick(self) -> None:
         self._emit(self.resolver.tick(self.now()))
+        self._map_saliency(self.now())
+
+    def _map_saliency(self, now: float) -> None:
+        rate = self.params["saliency_rate_hz"]
+        for camera, msg in list(self._unmapped.items()):
+            if rate <= 0.0 or now - self._mapped_at.get(camera, -math.inf) < 1.0 / rate:
+                continue
+            del self._unmapped[camera]
+            self._mapped_at[camera] = now
+            self.publish(topics.SALIENCY, saliency_message(msg, self.params["saliency_peaks"]))
 
     def _emit(self, outputs: list[Output]) -> None:
         for msg in outputs:

@@ -161,20 +161,25 @@ def feature_vector(fovea: np.ndarray) -> np.ndarray:
 
 def colour_features(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     """The 6 colour entries (layout :data:`COLOUR_LAYOUT`, float32) of two H×W×3 uint8 RGB eye
-    images: the mean chromaticity of the central ``COLOUR_PATCH``² pixels of each (pixels
-    ``W//2 − 4 … W//2 + 3``, likewise in rows; the attention window's centre). A black patch
-    has chromaticity (1/3, 1/3, 1/3)."""
-    out = []
-    for image in (left, right):
-        if image.ndim != 3 or image.shape[2] != 3 or min(image.shape[:2]) < COLOUR_PATCH:
-            raise ValueError(f"expected an H×W×3 RGB image of at least {COLOUR_PATCH} pixels, "
-                             f"got shape {image.shape}")
-        h, w = image.shape[0] // 2, image.shape[1] // 2
-        half = COLOUR_PATCH // 2
-        patch = image[h - half:h + half, w - half:w + half].reshape(-1, 3).astype(np.float64)
-        mean = patch.mean(axis=0) + 1.0  # one grey level of each: black is neutral, not 0/0
-        out.append(mean / mean.sum())
-    return np.concatenate(out).astype(np.float32)
+    images: the :func:`chromaticity` of each at its centre (the attention window's)."""
+    return np.concatenate([chromaticity(left), chromaticity(right)])
+
+
+def chromaticity(image: np.ndarray, center: tuple[int, int] | None = None) -> np.ndarray:
+    """The mean chromaticity (r, g, b over their sum; float32) of the ``COLOUR_PATCH``² pixels
+    of an H×W×3 uint8 RGB image around ``center`` = (u, v) (default (W // 2, H // 2)): pixels
+    ``u − 4 … u + 3``, likewise in rows, those inside the image (the pixel nearest ``center``
+    when none is). A black patch has chromaticity (1/3, 1/3, 1/3)."""
+    if image.ndim != 3 or image.shape[2] != 3 or not image.size:
+        raise ValueError(f"expected an H×W×3 RGB image, got shape {image.shape}")
+    h, w = image.shape[:2]
+    u, v = (w // 2, h // 2) if center is None else (int(center[0]), int(center[1]))
+    half = COLOUR_PATCH // 2
+    patch = image[max(v - half, 0):max(v + half, 1), max(u - half, 0):max(u + half, 1)]
+    if not patch.size:
+        patch = image[min(max(v, 0), h - 1), min(max(u, 0), w - 1)][None, None]
+    mean = patch.reshape(-1, 3).astype(np.float64).mean(axis=0) + 1.0  # black: neutral, not 0/0
+    return (mean / mean.sum()).astype(np.float32)
 
 
 def features(fovea: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:

@@ -53,6 +53,13 @@ def sample(cls: type[m.Message]) -> m.Message:
         "cambio/NavigationGoal": lambda: m.NavigationGoal(kind="point", point=[1.0, 2.0]),
         "cambio/NavigationState": lambda: m.NavigationState(phase="moving", goal=[1.0, 2.0],
                                                             path=[[0.0, 0.0], [1.0, 2.0]]),
+        "cambio/Saliency": lambda: m.Saliency(camera=_camera(), map=np.zeros((3, 4), np.float32),
+                                              cell_px=2.0,
+                                              peaks=[[2.0, 2.0, 1.0]],
+                                              peak_features=np.zeros((1, 2), np.float32),
+                                              layout=["left/L0/g0x/mean", "left/colour/r"]),
+        "cambio/SearchResult": lambda: m.SearchResult(label="red_ball", status="found",
+                                                      fixations=2, point=[1.0, 0.3, -0.2]),
     }
     msg = samples[cls.SCHEMA]()
     msg.stamped(1)
