@@ -15,6 +15,19 @@ Modes (parameter ``mode``):
   participant at the joints sent to it, and asks for frames of that world revision or later
   (``AttentionRequest.revision``), so the agent never looks at a participant from an image
   taken before she turned.
+- ``saliency`` (bottom-up attention): looks at the most salient point of the latest saliency
+  map of ``camera``'s image (``/perception/saliency``), then the next, with inhibition of
+  return in world coordinates (``inhibition_radius_m``, ``inhibition_s``), by pixel
+  requests: from images and depth alone, never ``/env/scene``
+  (:mod:`cambio.decision.attention`). Each fixation is recognized (or learned) as in the
+  other modes, a new object under the name perception gives the fixated surface, else
+  ``object_N``.
+- ``search`` (top-down): looks for ``label``: the saliency of each salient point weighted by
+  how much the window there resembles the label's stored patterns, until a fixation is
+  recognized as ``label`` or ``search_budget`` fixations are spent; nothing is learned. Each
+  search (started by entering the mode, or by setting ``label`` in it) goes out on
+  ``/decision/search``: ``searching``, then ``found`` (where, in how many fixations) or
+  ``not_found`` (why). ``cambio search LABEL`` runs one.
 
 The scene is the environment's alone: every mode takes the objects, the avatars and their
 poses from the latest ``/env/scene``, so a live scene change (``cambio param set environment
@@ -39,9 +52,10 @@ one stops the node, naming the problem) and written after each learned object, s
 objects survive restarts.
 
 Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState), ``/perception/features``
-(Features, latest only) and, in ``meeting``, ``/head/joint_states`` (JointState, latest only:
+(Features, latest only), ``/perception/saliency`` (Saliency, latest only) and, in ``meeting``, ``/head/joint_states`` (JointState, latest only:
 where the agent's face is); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
-``/decision/recognition`` (Recognition) and, in ``meeting``, ``/avatars/<name>/joint_states``.
+``/decision/recognition`` (Recognition), ``/decision/search`` (SearchResult) and, in
+``meeting``, ``/avatars/<name>/joint_states``.
 """
 
 from __future__ import annotations
@@ -55,6 +69,7 @@ import numpy as np
 
 from cambio import messages as m
 from cambio.decision import AssociativeMemory, Attempt
+from cambio.decision.attention import ATTENTION_MODES, Attending
 from cambio.decision.meeting import face_toward
 from cambio.kinematics import JOINT_NAMES, HeadDescription, tilt_pose
 from cambio.messages import topics
@@ -74,17 +89,18 @@ sent (rad)."""
 
 class DecisionNode(Node):
     PUBLISHES = (Pub(topics.ATTENTION_REQUEST, m.AttentionRequest),
-                 Pub(topics.RECOGNITION, m.Recognition),
+                 Pub(topics.RECOGNITION, m.Recognition), Pub(topics.SEARCH, m.SearchResult),
                  Pub(topics.avatar_joint_states("*"), m.JointState,
                      when="in meeting mode, one per participant"))
     SUBSCRIBES = (Sub(topics.SCENE, m.Scene, Latest(1)), Sub(topics.GAZE_STATE, m.GazeState),
                   Sub(topics.FEATURES, m.Features, Latest(1)),
+                  Sub(topics.SALIENCY, m.Saliency, Latest(1)),
                   Sub(topics.JOINT_STATES, m.JointState, Latest(1), when="in meeting mode"))
     """Where to look next and recognition (see the module docstring)."""
 
     PARAMS = (
         Param("mode", str, "scan", "what to look at",
-              choices=("idle", "scan", "sequence", "meeting")),
+              choices=("idle", "scan", "sequence", "meeting", *ATTENTION_MODES)),
         Param("sequence", list, [], "object names for mode sequence"),
         Param("dwell_s", float, 1.5, "seconds to keep looking after a fixation", min=0.0),
         Param("timeout_s", float, 5.0, "seconds to wait for a request's answer, and then for "
@@ -103,6 +119,18 @@ class DecisionNode(Node):
               "the eyes arrived is not a look", min=0.0),
         Param("participants_look", bool, True, "in mode meeting, the participants turn toward "
               "the agent"),
+        Param("label", str, "", "what mode search looks for (a label the memory learned)"),
+        Param("search_budget", int, 10, "fixations a search may make", min=1),
+        Param("camera", str, "left", "camera whose saliency maps modes saliency and search "
+              "look at", choices=topics.CAMERAS),
+        Param("inhibition_radius_m", float, 0.1, "a place fixated inhibits the rays passing "
+              "this close to it (m), or closer still", min=0.001, max=10.0),
+        Param("inhibition_angle_deg", float, 4.0, "… or within the radius that subtends this "
+              "angle from the camera, where that is larger (deg)", min=0.0, max=45.0),
+        Param("inhibition_s", float, 20.0, "half-life of a place's inhibition (s): excluded "
+              "for one half-life, then less and less", min=0.1),
+        Param("similarity_power", float, 4.0, "in mode search, the power of the similarity "
+              "to the label's patterns that weighs each salient point", min=0.0, max=64.0),
         Param("head", str, "", "the agent's head description, for where its face is in mode "
               "meeting ('' = the default head)"),
     )
@@ -131,6 +159,11 @@ class DecisionNode(Node):
         self._joints_sub = False
         if self.params["mode"] == "meeting":
             self._start_meeting()
+        self.attending = Attending(self.params)
+        self._search_pending = self.params["mode"] == "search"
+        self._no_choice_since: float | None = None
+        self.subscribe(topics.SALIENCY, m.Saliency, self.attending.on_saliency,
+                       queue=Latest(1))
         self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
         self.subscribe(topics.GAZE_STATE, m.GazeState, self.on_state, queue=KeepAll())
         self.subscribe(topics.FEATURES, m.Features, self.on_features, queue=Latest(1))
@@ -141,6 +174,13 @@ class DecisionNode(Node):
             setattr(self.memory, name, value)
         elif name == "mode" and value == "meeting":
             self._start_meeting()
+        if name in ("inhibition_radius_m", "inhibition_angle_deg", "inhibition_s"):
+            self.attending.reconfigure()
+        if name == "mode" and value != "search":
+            self._publish_search(self.attending.stop_search(f"mode changed to {value}"))
+        if (name == "mode" and value == "search") or (name == "label"
+                                                      and self.params["mode"] == "search"):
+            self._search_pending = True
 
     def on_shutdown(self) -> None:
         if self._unsaved:
@@ -201,8 +241,14 @@ class DecisionNode(Node):
                           else "")
             self.waiting_since = None
             self.next_at = time.monotonic() + self.params["dwell_s"]
-            if msg.phase == m.Phase.FIXATED and self.params["recognize"]:
-                self.attempt = self.memory.attempt(self.current)
+            searching = self.attending.searching()
+            if self.params["mode"] in ATTENTION_MODES:
+                self.attending.on_answer(msg, time.monotonic())
+                self.current = msg.object if msg.phase == m.Phase.FIXATED else ""
+                if searching and msg.phase != m.Phase.FIXATED:
+                    self._publish_search(self.attending.check_budget(self.memory))
+            if msg.phase == m.Phase.FIXATED and (self.params["recognize"] or searching):
+                self.attempt = self.memory.attempt(self.current, learn=not searching)
                 self._attempt_since = time.monotonic()
                 self._features_after = msg.header.stamp
 
@@ -228,6 +274,13 @@ class DecisionNode(Node):
         if not outcome.final:
             return
         self.attempt = None
+        if self.attending.searching():
+            self._publish_search(self.attending.on_recognition(outcome, self.memory))
+        if outcome.status == "unknown":
+            self.log.info("%s: not recognized (closest %s, activation %.3f, %d looks)",
+                          self.current or "fixation", outcome.label or "none",
+                          outcome.activation, outcome.tries)
+            return
         learned = outcome.status == "learned"
         self.log.info("%s: %s %s (activation %.3f, %d looks)", self.current,
                       "learned as" if learned else "recognized as", outcome.label,
@@ -267,6 +320,11 @@ class DecisionNode(Node):
             self.log.warning("%s: no features to recognize within %.1f s, moving on",
                              self.current, self.params["timeout_s"])
             self.attempt = None
+            if self.attending.searching():
+                self._publish_search(self.attending.on_recognition(None, self.memory))
+        if self.params["mode"] in ATTENTION_MODES:
+            self._attend(now)
+            return
         targets = self.targets()
         if now < self.next_at or not targets:
             return
@@ -279,6 +337,49 @@ class DecisionNode(Node):
         self.publish(topics.ATTENTION_REQUEST, m.AttentionRequest(
             kind="object", object=self.current, request_id=self.request_id, revision=revision))
         self.waiting_since = now
+
+    # --- attention (modes saliency and search) -----------------------------------------------
+
+    def _attend(self, now: float) -> None:
+        """Start a pending search, then send the next pixel request from the saliency map."""
+        if now < self.next_at:
+            return
+        if self._search_pending:
+            self._search_pending = False
+            self._publish_search(self.attending.start_search(self.params["label"]))
+        if self.params["mode"] == "search" and not self.attending.searching():
+            return
+        choice = self.attending.next_choice(self.memory, now)
+        if choice is None:
+            if self._no_choice_since is None:
+                self._no_choice_since = now
+            elif now - self._no_choice_since > self.params["timeout_s"]:
+                self._no_choice_since = None
+                if self.attending.searching():
+                    self._publish_search(self.attending.nothing_left(self.memory))
+                else:
+                    self.log.info("no salient point to look at (none yet, or every one "
+                                  "inhibited); waiting")
+            return
+        self._no_choice_since = None
+        self.request_id += 1
+        self.current = f"pixel ({choice.pixel[0]:.0f}, {choice.pixel[1]:.0f}) of {choice.camera}"
+        self.publish(topics.ATTENTION_REQUEST, m.AttentionRequest(
+            kind="pixel", camera=choice.camera, pixel=list(choice.pixel),
+            request_id=self.request_id))
+        self.waiting_since = now
+
+    def _publish_search(self, results: list[m.SearchResult]) -> None:
+        for result in results:
+            if result.status == m.SearchStatus.FOUND:
+                self.log.info("search %d: found %r at [%s] m (%s) in %d fixations",
+                              result.search_id, result.label,
+                              ", ".join(f"{v:.3f}" for v in result.point),
+                              result.object or "no name", result.fixations)
+            elif result.status == m.SearchStatus.NOT_FOUND:
+                self.log.info("search %d: %r not found: %s", result.search_id, result.label,
+                              result.reason)
+            self.publish(topics.SEARCH, result)
 
     # --- meeting ---------------------------------------------------------------------------
 

@@ -131,7 +131,7 @@ class PerceptionNode(Node):
               "on /perception/saliency"),
         Param("saliency_rate_hz", float, 4.0, "most saliency maps a second, per camera "
               "(0 = none)", min=0.0),
-        Param("saliency_peaks", int, 8, "salient points listed with each map", min=1, max=64),
+        Param("saliency_peaks", int, 16, "salient points listed with each map", min=1, max=64),
         Param("step_fixation_tol_deg", float, 0.25, "eye frames count as taken at a step's "
               "fixation when both optical axes pass this close to its point (deg)", min=0.001),
     )

@@ -91,8 +91,9 @@ class Pattern:
 class Outcome:
     """The result of one look. ``status``: ``recognized`` (``label`` is the most active
     pattern's), ``look_again`` (below threshold, tries left; ``label`` is the most active
-    pattern's, ``""`` for an empty memory) or ``learned`` (stored as a new pattern under
-    ``label``). ``activation``: the most active pattern's, in [0, 1] (0 for an empty memory;
+    pattern's, ``""`` for an empty memory), ``learned`` (stored as a new pattern under
+    ``label``) or ``unknown`` (not recognized in ``tries`` looks by an attempt that does not
+    learn; ``label`` is the most active pattern's). ``activation``: the most active pattern's, in [0, 1] (0 for an empty memory;
     for ``learned``, the best activation before storing). ``tries``: looks so far."""
 
     status: str
@@ -215,9 +216,10 @@ class AssociativeMemory:
         numbers = [int(mt.group(1)) for p in self.patterns if (mt := _AUTO_LABEL.match(p.label))]
         return f"object_{max(numbers, default=0) + 1}"
 
-    def attempt(self, name: str = "") -> Attempt:
-        """A new recognition attempt for one object in focus; ``name`` labels it if learned."""
-        return Attempt(self, name)
+    def attempt(self, name: str = "", learn: bool = True) -> Attempt:
+        """A new recognition attempt for one object in focus; ``name`` labels it if learned
+        (``learn`` False: an object not recognized ends ``unknown``, memory unchanged)."""
+        return Attempt(self, name, learn)
 
     # --- persistence -----------------------------------------------------------------------
 
@@ -288,9 +290,10 @@ def _patterns(data: object, layout: tuple[str, ...], where: str) -> list[tuple[s
 class Attempt:
     """Recognizing one object in focus: looks accumulate until recognized or learned."""
 
-    def __init__(self, memory: AssociativeMemory, name: str = ""):
+    def __init__(self, memory: AssociativeMemory, name: str = "", learn: bool = True):
         self.memory = memory
         self.name = name
+        self.learn = learn
         self.looks = 0
         self._sum: np.ndarray | None = None
         self.outcome: Outcome | None = None
@@ -306,6 +309,8 @@ class Attempt:
         label, act, runner_up = self.memory.ranked(mean)
         if label and act >= self.memory.threshold and act - runner_up >= self.memory.margin:
             status = "recognized"
+        elif self.looks >= self.memory.tries and not self.learn:
+            status = "unknown"
         elif self.looks >= self.memory.tries:
             status, label = "learned", self.name or self.memory.new_label()
             self.memory.store(label, mean)

@@ -6,16 +6,19 @@ Koch's saliency-based search; this module is the attention half. For an RGB imag
 
 1. **Channels**: grey levels (BT.601, [0, 1]) and two colour-opponent channels in the same
    units, red–green ``r − g`` and blue–yellow ``b − (r + g)/2``.
-2. **Pyramid**: each channel halved :data:`LEVELS` times by 2×2 block means (the fovea's box
-   filter); level ``k`` is ``2^k`` times coarser than the image.
+2. **Pyramid**: level ``k`` is ``2^k`` times coarser than the image, by block means (the
+   fovea's box filter): levels :data:`MAP_LEVEL` (2) to 5 are used, the finer ones only
+   through them.
 3. **Responses** at every level, the six 7×7 kernels of §5.3 (σ = 1.7 pixels of that level,
    same-size convolution with edge-repeated borders): *intensity* (order 0), *edges* (the
    gradient's magnitude, order 1), *curvature* (the magnitude of the order-2 pair) on the grey
    levels, and the order-0 response of each colour channel.
-4. **Centre–surround contrast**: for each feature, ``|F(c) − F(s)|`` between a centre level
+4. **Centre–surround contrast**: for each feature, ``F(c) − F(s)`` between a centre level
    ``c`` in :data:`CENTRES` and a surround level ``s = c + δ``, δ in :data:`DELTAS` (the
    surround upsampled to the centre's size): what stands out from its surroundings at that
-   scale.
+   scale. Intensity and colour count either way (absolute value: bright on dark and dark on
+   bright); edges and curvature only where the centre has more than its surround (a plain
+   region beside a textured one is not salient).
 5. **Normalisation** N(·) (Itti–Koch): a map is scaled to [0, 1] and multiplied by
    ``(1 − m̄)²``, m̄ the mean of its other local maxima, so a map with one strong peak is
    promoted and one with many comparable peaks (texture, noise) suppressed. The centre–surround
@@ -46,12 +49,14 @@ from cambio.messages.topics import EYES
 from cambio.vision.features import KERNELS, LAYOUT, LEVELS, SIZE, S, chromaticity, feature_maps
 from cambio.vision.fovea import LUMA, WINDOW, fovea, grey
 
-PYRAMID = 5
-"""Pyramid levels used, from :data:`MAP_LEVEL` up (2 … 6: 4 to 64 times coarser than the image)."""
+PYRAMID = 4
+"""Pyramid levels used, from :data:`MAP_LEVEL` up (2 … 5: 4 to 32 times coarser than the
+image)."""
 CENTRES = (2, 3)
 """Centre levels of the centre–surround differences (4 and 8 times coarser than the image)."""
-DELTAS = (2, 3)
-"""Surround level offsets: a surround is 4 or 8 times coarser than its centre."""
+DELTAS = (1, 2)
+"""Surround level offsets: a surround is 2 or 4 times coarser than its centre (on the default
+scene's eye views, larger offsets let big objects win over small far ones more often)."""
 MAP_LEVEL = CENTRES[0]
 """Pyramid level of the saliency map."""
 CELL = 2 ** MAP_LEVEL
@@ -131,12 +136,6 @@ def responses(maps: np.ndarray) -> np.ndarray:
     return np.moveaxis(out.reshape(*lead, h, w, len(KERNELS)), -1, -3)
 
 
-_ABS = [0, 3, 4]
-"""Feature maps whose centre–surround contrast counts either way (intensity and colour: a
-bright spot on dark and a dark one on bright); edges and curvature count only where the centre
-has more of them than its surround (a plain region beside a textured one is not salient)."""
-
-
 def level_features(level: np.ndarray) -> np.ndarray:
     """The feature maps of one pyramid level (C×H×W channels): F×H×W float32, intensity
     (order 0), edges (order-1 magnitude) and curvature (order-2 magnitude) of the grey
@@ -193,7 +192,8 @@ def saliency(image: np.ndarray) -> np.ndarray:
         centre = feats[c]
         contrast = np.stack([centre - resize(feats[c + d], centre.shape[-2:])
                              for d in DELTAS])
-        contrast[:, _ABS[:len(centre) - 2]] = np.abs(contrast[:, _ABS[:len(centre) - 2]])
+        signed = np.r_[0, 3:len(centre)]  # intensity and colour: either way
+        contrast[:, signed] = np.abs(contrast[:, signed])
         np.maximum(contrast, 0.0, out=contrast)  # edges, curvature: only more than around
         total += resize(normalise(contrast), shape).sum(axis=0)
     conspicuity = np.concatenate([total[:3], total[3:].sum(axis=0, keepdims=True)])

@@ -1,0 +1,269 @@
+"""Saliency: the map's cost, where saliency fixations land, and how fast search finds objects.
+
+    python benchmarks/saliency.py [--scene launch/scenes/default.yaml] [--frames 200]
+                                  [--fixations 30] [--budget 30] [--seed 1]
+
+Headless, in one process: the scene is rendered as the agent's eyes see it (moderngl, EGL),
+perception's saliency message (:func:`cambio.vision.saliency.saliency_message`) is computed
+from the left eye's image, the decision node's attention logic
+(:class:`cambio.decision.attention.Attending`, default parameters) chooses the next pixel,
+which is resolved on the depth image as perception resolves a pixel request, and the head
+is put where control's thesis policy ends (:class:`cambio.control.policy.ThesisPolicy`, the
+final pose of its plan). A fixation lands "on an object" when the object-identity image names
+a scene object other than a plane (floors and walls) there. The simulated clock advances 2 s
+per fixation (inhibition half-life 20 s).
+
+Printed:
+
+1. the saliency map's cost per 256×256 eye frame (:func:`cambio.vision.saliency.saliency`,
+   and the whole message with 16 peaks and their window features): median and p99 over
+   ``--frames`` frames of views along the run;
+2. the first ``--fixations`` fixations in mode ``saliency`` from the rest pose: the fraction on
+   objects, the fraction of the first N (N = the objects visible at rest) on objects, and how
+   many of those visible objects the first N cover;
+3. a learning pass (each object fixated, its features learned under its name), then for
+   each learned object, starting from a fixation of another one: the fixations that mode
+   ``search`` takes to recognize it (budget ``--budget``), against a random-fixation baseline
+   (pixels drawn uniformly over the eye image, each fixation recognized the same way; the
+   mean over 5 draws), in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import time
+
+import numpy as np
+
+from cambio import messages as m
+from cambio.camera import PickError, pick
+from cambio.control.policy import ThesisPolicy
+from cambio.control.timing import TimingConfig
+from cambio.decision.attention import Attending
+from cambio.decision.memory import AssociativeMemory
+from cambio.kinematics import JOINT_NAMES, HeadDescription, centered_neck, solve_eyes
+from cambio.render import Renderer
+from cambio.render.scene import load_scene
+from cambio.vision.features import LAYOUT, features
+from cambio.vision.fovea import binocular_fovea
+from cambio.vision.saliency import saliency, saliency_message
+
+STEP_S = 2.0
+PARAMS = {"camera": "left", "look_tol_deg": 0.5, "inhibition_radius_m": 0.1,
+          "inhibition_angle_deg": 4.0, "inhibition_s": 20.0, "similarity_power": 4.0,
+          "search_budget": 30}
+"""The decision node's defaults (nodes/decision.py)."""
+
+
+class World:
+    """The rendered scene, the head's pose and exact fixations."""
+
+    def __init__(self, scene_path: str):
+        self.scene = load_scene(scene_path)
+        self.head = HeadDescription()
+        self.renderer = Renderer(self.scene, self.head)
+        self.names = {i + 1: o.name for i, o in enumerate(self.scene.objects)}
+        self.names.update({len(self.scene.objects) + 1 + i: a.name
+                           for i, a in enumerate(self.scene.avatars)})
+        self.planes = {o.name for o in self.scene.objects if o.shape == "plane"}
+        self.q = np.zeros(5)
+        self.policy, self.timing = ThesisPolicy(), TimingConfig()
+        self.clock = 0.0
+        self.set(self.q)
+
+    def set(self, q: np.ndarray) -> None:
+        self.q = np.asarray(q, dtype=float)
+        self.renderer.set_joints(dict(zip(JOINT_NAMES, self.q, strict=True)))
+        self.cams = self.renderer.eye_cameras()
+
+    def view(self, eye: str = "left") -> tuple[m.Image, np.ndarray, np.ndarray]:
+        """The eye's image message, depth and ids at the current pose."""
+        cam = self.cams[eye]
+        colour, depth, ids = self.renderer.render_ids(cam)
+        return (m.Image(header=m.Header(stamp=self.clock), camera=cam, image=colour),
+                depth, ids)
+
+    def resolve(self, pixel: tuple[float, float]) -> tuple[np.ndarray | None, str]:
+        """The world point and object name at a left-eye pixel (perception's Z-buffer path)."""
+        _, depth, ids = self.view()
+        try:
+            point = pick(pixel[0], pixel[1], depth, self.cams["left"])
+        except PickError:
+            return None, ""
+        return point, self.names.get(int(ids[int(pixel[1]), int(pixel[0])]), "")
+
+    def fixate(self, point: np.ndarray) -> bool:
+        plan = self.policy.plan(self.head, point, self.q, self.timing)
+        if not hasattr(plan, "goal"):
+            return False
+        self.set(plan.goal)
+        return True
+
+    def features(self) -> np.ndarray:
+        left, right = (self.renderer.render(self.cams[e])[0] for e in ("left", "right"))
+        return features(binocular_fovea(left, right), left, right)
+
+    def lookable(self) -> dict[str, np.ndarray]:
+        points = {o.name: np.asarray(o.position, float) for o in self.scene.objects
+                  if o.shape != "plane"}
+        points.update({a.name: a.face_point(self.renderer.avatar_joints[a.name])
+                       for a in self.scene.avatars})
+        return points
+
+    def look_exactly(self, point: np.ndarray) -> None:
+        pan, tilt = centered_neck(self.head, point)
+        self.set(solve_eyes(self.head, point, pan, tilt).joints(pan, tilt))
+
+
+def state(phase: str, clock: float, target=None, name: str = "") -> m.GazeState:
+    return m.GazeState(header=m.Header(stamp=clock), phase=phase,
+                       target=None if target is None else [float(x) for x in target],
+                       object=name)
+
+
+def step(world: World, attending: Attending, memory: AssociativeMemory
+         ) -> tuple[str, np.ndarray | None] | None:
+    """One attention shift: map, choose, resolve, fixate. (object name or '', point) of the
+    fixation; None when nothing is left to look at."""
+    for _ in range(10):  # pixels that show nothing are inhibited and the next one tried
+        world.clock += 0.1
+        image, _, _ = world.view()
+        attending.on_saliency(saliency_message(image, 16))
+        choice = attending.next_choice(memory, world.clock)
+        if choice is None:
+            return None
+        point, name = world.resolve(choice.pixel)
+        world.clock += 0.1
+        if point is None or not world.fixate(point):
+            attending.on_answer(state("no_surface", world.clock), world.clock)
+            continue
+        world.clock += STEP_S
+        attending.on_answer(state("fixated", world.clock, point, name), world.clock)
+        return name, point
+    return None
+
+
+def map_cost(world: World, frames: int) -> None:
+    images = []
+    points = list(world.lookable().values())
+    for i in range(frames):
+        world.look_exactly(points[i % len(points)] + np.random.default_rng(i).normal(0, 0.05, 3))
+        images.append(world.view()[0])
+    for what, fn in (("saliency map", lambda im: saliency(im.image)),
+                     ("saliency message (16 peaks, features)", lambda im: saliency_message(im, 16))):
+        times = []
+        for im in images:
+            t = time.perf_counter()
+            fn(im)
+            times.append(time.perf_counter() - t)
+        ms = np.array(times) * 1e3
+        print(f"{what}: median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms "
+              f"({frames} frames of 256×256)")
+
+
+def visible_objects(world: World) -> set[str]:
+    _, _, ids = world.view()
+    return {world.names[int(i)] for i in np.unique(ids) if int(i) in world.names} - world.planes
+
+
+def saliency_run(world: World, count: int) -> list[str]:
+    world.set(np.zeros(5))
+    world.clock = 0.0
+    visible = visible_objects(world)
+    attending, memory = Attending(PARAMS), AssociativeMemory(LAYOUT)
+    names = []
+    for _ in range(count):
+        shift = step(world, attending, memory)
+        if shift is None:
+            break
+        names.append(shift[0])
+    on = [n for n in names if n and n not in world.planes]
+    first = names[:len(visible)]
+    covered = visible & set(first)
+    print(f"mode saliency from rest, {len(names)} fixations: {len(on)}/{len(names)} "
+          f"({len(on) / max(len(names), 1):.0%}) on objects")
+    print(f"  first {len(visible)} (objects visible at rest): "
+          f"{sum(1 for n in first if n and n not in world.planes)}/{len(first)} on objects, "
+          f"covering {len(covered)}/{len(visible)} visible objects "
+          f"(missed: {', '.join(sorted(visible - covered)) or 'none'})")
+    print("  order: " + ", ".join(n or "background" for n in names))
+    return names
+
+
+def learn(world: World) -> AssociativeMemory:
+    memory = AssociativeMemory(LAYOUT, tries=1, margin=0.05)
+    for name, point in world.lookable().items():
+        world.look_exactly(point)
+        memory.store(name, world.features())
+    return memory
+
+
+def recognized(world: World, memory: AssociativeMemory, label: str) -> bool:
+    outcome = memory.attempt("", learn=False).look(world.features())
+    return outcome.status == "recognized" and outcome.label == label
+
+
+def search_run(world: World, memory: AssociativeMemory, budget: int, seed: int) -> None:
+    labels = memory.labels()
+    rows = []
+    rng = random.Random(seed)
+    for k, label in enumerate(labels):
+        start = world.lookable()[labels[(k + 1) % len(labels)]]
+        world.look_exactly(start)
+        attending = Attending(dict(PARAMS, search_budget=budget))
+        attending.start_search(label)
+        fixations, found = 0, False
+        while fixations < budget:
+            shift = step(world, attending, memory)
+            if shift is None:
+                break
+            fixations += 1
+            if recognized(world, memory, label):
+                found = True
+                break
+        draws = [random_search(world, memory, label, start, budget, rng) for _ in range(5)]
+        rows.append((label, fixations if found else None, draws))
+    print(f"mode search (budget {budget}) against random fixations (mean of 5 draws):")
+    print(f"  {'label':16s} {'search':>7s} {'random':>8s}")
+    for label, n, draws in rows:
+        mean = np.mean([d if d is not None else budget for d in draws])
+        misses = sum(d is None for d in draws)
+        print(f"  {label:16s} {n if n is not None else 'missed':>7} {mean:8.1f}"
+              + (f"  ({misses} of 5 random draws missed)" if misses else ""))
+    found = [n for _, n, _ in rows if n is not None]
+    print(f"  found {len(found)}/{len(rows)}, mean {np.mean(found):.2f} fixations; random: mean "
+          f"{np.mean([np.mean([d or budget for d in r]) for _, _, r in rows]):.2f} "
+          f"(a miss counts as the budget)")
+
+
+def random_search(world: World, memory: AssociativeMemory, label: str, start: np.ndarray,
+                  budget: int, rng: random.Random) -> int | None:
+    world.look_exactly(start)
+    for n in range(1, budget + 1):
+        for _ in range(20):
+            point, _ = world.resolve((rng.uniform(0, 256), rng.uniform(0, 256)))
+            if point is not None and world.fixate(point):
+                break
+        if recognized(world, memory, label):
+            return n
+    return None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scene", default="launch/scenes/default.yaml")
+    ap.add_argument("--frames", type=int, default=200)
+    ap.add_argument("--fixations", type=int, default=30)
+    ap.add_argument("--budget", type=int, default=30)
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    world = World(args.scene)
+    map_cost(world, args.frames)
+    saliency_run(world, args.fixations)
+    search_run(world, learn(world), args.budget, args.seed)
+    world.renderer.release()
+
+
+if __name__ == "__main__":
+    main()
