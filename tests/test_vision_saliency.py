@@ -142,10 +142,10 @@ def test_window_features_are_the_recognition_features_of_that_eye() -> None:
         idx = [LAYOUT.index(n) for n in eye_layout(eye)]
         got = window_features(image, np.array([[128.0, 128.0, 1.0]]))
         assert np.allclose(got[0], full[idx], rtol=1e-5, atol=1e-7)
-    shifted = np.roll(left, (-40, 30), axis=(0, 1))  # pixel (98, 168) of left is now centred
-    moved = window_features(left, np.array([[98.0, 168.0]]))[0]
-    centred = window_features(shifted, np.array([[128.0, 128.0]]))[0]
-    assert np.allclose(moved, centred, rtol=1e-4, atol=1e-6)
+    big = RNG.integers(0, 255, (512, 512, 3)).astype(np.uint8)
+    moved = window_features(big, np.array([[300.7, 220.2]]))[0]  # the pixel containing it
+    crop = big[220 - 128:220 + 128, 300 - 128:300 + 128]
+    assert np.allclose(moved, window_features(crop, np.array([[128.0, 128.0]]))[0])
 
 
 def _image(pixels: np.ndarray, name: str = "left") -> m.Image:
