@@ -109,7 +109,7 @@ def test_map_size_follows_the_image_and_peaks_stay_inside_it() -> None:
         image = RNG.integers(0, 255, (h, w, 3)).astype(np.uint8)
         smap = saliency(image)
         assert smap.shape == (-(-h // CELL), -(-w // CELL))
-        assert np.all(np.isfinite(smap)) and 0.0 <= smap.min() and smap.max() <= 1.0
+        assert np.all(np.isfinite(smap)) and smap.min() >= 0.0 and smap.max() <= 1.0
         msg = saliency_message(_image(image))
         pts = np.asarray(msg.peaks).reshape(-1, 3)
         assert np.all((pts[:, 0] >= 0) & (pts[:, 0] < w) & (pts[:, 1] >= 0) & (pts[:, 1] < h))
