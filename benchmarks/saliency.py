@@ -21,9 +21,10 @@ Printed:
 2. the first ``--fixations`` fixations in mode ``saliency`` from the rest pose: the fraction on
    objects, the fraction of the first N (N = the objects visible at rest) on objects, and how
    many of those visible objects the first N cover;
-3. a learning pass (each object fixated, its features learned under its name), then for
-   each learned object, starting from a fixation of another one: the fixations that mode
-   ``search`` takes to recognize it (budget ``--budget``), against a random-fixation baseline
+3. taking run 2 as the learning pass (each fixation recognized, or learned under the name of
+   the object there, in one look), for each learned object (not a plane), starting from a
+   fixation of another one: the fixations that mode ``search`` takes to recognize it (budget
+   ``--budget``), against a random-fixation baseline
    (pixels drawn uniformly over the eye image, each fixation recognized the same way; the
    mean over 5 draws), in the same run.
 """
@@ -50,10 +51,11 @@ from cambio.vision.fovea import binocular_fovea
 from cambio.vision.saliency import saliency, saliency_message
 
 STEP_S = 2.0
-PARAMS = {"camera": "left", "look_tol_deg": 0.5, "inhibition_radius_m": 0.1,
-          "inhibition_angle_deg": 4.0, "inhibition_s": 20.0, "similarity_power": 4.0,
+PARAMS = {"camera": "left", "look_tol_deg": 0.5, "inhibition_radius_m": 0.3,
+          "inhibition_angle_deg": 8.0, "inhibition_s": 20.0, "similarity_power": 4.0,
           "search_budget": 30}
 """The decision node's defaults (nodes/decision.py)."""
+SEARCH_THRESHOLD = 0.8
 
 
 class World:
@@ -167,45 +169,40 @@ def visible_objects(world: World) -> set[str]:
     return {world.names[int(i)] for i in np.unique(ids) if int(i) in world.names} - world.planes
 
 
-def saliency_run(world: World, count: int) -> list[str]:
+def saliency_run(world: World, count: int) -> AssociativeMemory:
+    """Mode saliency from the rest pose, each fixation recognized or learned (one look, as
+    the process tests run it): the learning pass. Returns the memory."""
     world.set(np.zeros(5))
     world.clock = 0.0
     visible = visible_objects(world)
-    attending, memory = Attending(PARAMS), AssociativeMemory(LAYOUT)
+    attending, memory = Attending(PARAMS), AssociativeMemory(LAYOUT, tries=1, margin=0.05)
     names = []
     for _ in range(count):
         shift = step(world, attending, memory)
         if shift is None:
             break
         names.append(shift[0])
+        memory.attempt(shift[0]).look(world.features())
     on = [n for n in names if n and n not in world.planes]
     first = names[:len(visible)]
     covered = visible & set(first)
     print(f"mode saliency from rest, {len(names)} fixations: {len(on)}/{len(names)} "
-          f"({len(on) / max(len(names), 1):.0%}) on objects")
+          f"({len(on) / max(len(names), 1):.0%}) on objects (not planes)")
     print(f"  first {len(visible)} (objects visible at rest): "
           f"{sum(1 for n in first if n and n not in world.planes)}/{len(first)} on objects, "
           f"covering {len(covered)}/{len(visible)} visible objects "
           f"(missed: {', '.join(sorted(visible - covered)) or 'none'})")
     print("  order: " + ", ".join(n or "background" for n in names))
-    return names
-
-
-def learn(world: World) -> AssociativeMemory:
-    memory = AssociativeMemory(LAYOUT, tries=1, margin=0.05)
-    for name, point in world.lookable().items():
-        world.look_exactly(point)
-        memory.store(name, world.features())
     return memory
 
 
 def recognized(world: World, memory: AssociativeMemory, label: str) -> bool:
-    outcome = memory.attempt("", learn=False).look(world.features())
+    outcome = memory.attempt("", learn=False, threshold=SEARCH_THRESHOLD).look(world.features())
     return outcome.status == "recognized" and outcome.label == label
 
 
 def search_run(world: World, memory: AssociativeMemory, budget: int, seed: int) -> None:
-    labels = memory.labels()
+    labels = [n for n in memory.labels() if n not in world.planes]
     rows = []
     rng = random.Random(seed)
     for k, label in enumerate(labels):
@@ -213,27 +210,29 @@ def search_run(world: World, memory: AssociativeMemory, budget: int, seed: int) 
         world.look_exactly(start)
         attending = Attending(dict(PARAMS, search_budget=budget))
         attending.start_search(label)
-        fixations, found = 0, False
+        fixations, found, on = 0, False, ""
         while fixations < budget:
             shift = step(world, attending, memory)
             if shift is None:
                 break
             fixations += 1
             if recognized(world, memory, label):
-                found = True
+                found, on = True, shift[0]
                 break
         draws = [random_search(world, memory, label, start, budget, rng) for _ in range(5)]
-        rows.append((label, fixations if found else None, draws))
+        rows.append((label, fixations if found else None, on, draws))
     print(f"mode search (budget {budget}) against random fixations (mean of 5 draws):")
-    print(f"  {'label':16s} {'search':>7s} {'random':>8s}")
-    for label, n, draws in rows:
+    print(f"  {'label':16s} {'search':>7s} {'found on':16s} {'random':>7s}")
+    for label, n, on, draws in rows:
         mean = np.mean([d if d is not None else budget for d in draws])
         misses = sum(d is None for d in draws)
-        print(f"  {label:16s} {n if n is not None else 'missed':>7} {mean:8.1f}"
-              + (f"  ({misses} of 5 random draws missed)" if misses else ""))
-    found = [n for _, n, _ in rows if n is not None]
-    print(f"  found {len(found)}/{len(rows)}, mean {np.mean(found):.2f} fixations; random: mean "
-          f"{np.mean([np.mean([d or budget for d in r]) for _, _, r in rows]):.2f} "
+        print(f"  {label:16s} {n if n is not None else 'missed':>7} {on or '-':16s} "
+              f"{mean:7.1f}" + (f"  ({misses} of 5 random draws missed)" if misses else ""))
+    found = [n for _, n, _, _ in rows if n is not None]
+    right = sum(1 for label, n, on, _ in rows if n is not None and on == label)
+    print(f"  found {len(found)}/{len(rows)} ({right} on the object itself), mean "
+          f"{np.mean(found):.2f} fixations; random: mean "
+          f"{np.mean([np.mean([d or budget for d in r]) for _, _, _, r in rows]):.2f} "
           f"(a miss counts as the budget)")
 
 
@@ -260,8 +259,8 @@ def main() -> None:
     args = ap.parse_args()
     world = World(args.scene)
     map_cost(world, args.frames)
-    saliency_run(world, args.fixations)
-    search_run(world, learn(world), args.budget, args.seed)
+    memory = saliency_run(world, args.fixations)
+    search_run(world, memory, args.budget, args.seed)
     world.renderer.release()
 
 

@@ -17,7 +17,8 @@ Modes (parameter ``mode``):
   taken before she turned.
 - ``saliency`` (bottom-up attention): looks at the most salient point of the latest saliency
   map of ``camera``'s image (``/perception/saliency``), then the next, with inhibition of
-  return in world coordinates (``inhibition_radius_m``, ``inhibition_s``), by pixel
+  return in world coordinates (``inhibition_angle_deg``, ``inhibition_radius_m``,
+  ``inhibition_s``), by pixel
   requests: from images and depth alone, never ``/env/scene``
   (:mod:`cambio.decision.attention`). Each fixation is recognized (or learned) as in the
   other modes, a new object under the name perception gives the fixated surface, else
@@ -121,12 +122,16 @@ class DecisionNode(Node):
               "the agent"),
         Param("label", str, "", "what mode search looks for (a label the memory learned)"),
         Param("search_budget", int, 10, "fixations a search may make", min=1),
+        Param("search_threshold", float, 0.8, "activation at which a fixation in mode search "
+              "is recognized as the label sought (expected, it needs less than threshold)",
+              min=0.0, max=1.0),
         Param("camera", str, "left", "camera whose saliency maps modes saliency and search "
               "look at", choices=topics.CAMERAS),
-        Param("inhibition_radius_m", float, 0.1, "a place fixated inhibits the rays passing "
-              "this close to it (m), or closer still", min=0.001, max=10.0),
-        Param("inhibition_angle_deg", float, 4.0, "… or within the radius that subtends this "
-              "angle from the camera, where that is larger (deg)", min=0.0, max=45.0),
+        Param("inhibition_angle_deg", float, 8.0, "a place fixated inhibits the rays passing "
+              "within the radius that subtends this angle from the camera (deg) …", min=0.0,
+              max=45.0),
+        Param("inhibition_radius_m", float, 0.3, "… but no more than this (m; and no less "
+              "than 0.05 m)", min=0.05, max=10.0),
         Param("inhibition_s", float, 20.0, "half-life of a place's inhibition (s): excluded "
               "for one half-life, then less and less", min=0.1),
         Param("similarity_power", float, 4.0, "in mode search, the power of the similarity "
@@ -248,7 +253,9 @@ class DecisionNode(Node):
                 if searching and msg.phase != m.Phase.FIXATED:
                     self._publish_search(self.attending.check_budget(self.memory))
             if msg.phase == m.Phase.FIXATED and (self.params["recognize"] or searching):
-                self.attempt = self.memory.attempt(self.current, learn=not searching)
+                self.attempt = self.memory.attempt(
+                    self.current, learn=not searching,
+                    threshold=self.params["search_threshold"] if searching else None)
                 self._attempt_since = time.monotonic()
                 self._features_after = msg.header.stamp
 

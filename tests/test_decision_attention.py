@@ -12,6 +12,7 @@ from cambio import messages as m
 from cambio.camera import camera_info, look_at, project
 from cambio.decision.attention import (
     FORGET,
+    MIN_RADIUS_M,
     Attending,
     InhibitionOfReturn,
     choose,
@@ -23,7 +24,7 @@ from cambio.vision.features import LAYOUT
 from cambio.vision.saliency import eye_layout
 
 RNG = np.random.default_rng(7)
-PARAMS = {"camera": "left", "look_tol_deg": 0.5, "inhibition_radius_m": 0.1,
+PARAMS = {"camera": "left", "look_tol_deg": 0.5, "inhibition_radius_m": 0.3,
           "inhibition_angle_deg": 4.0, "inhibition_s": 20.0, "similarity_power": 4.0,
           "search_budget": 3}
 
@@ -154,7 +155,15 @@ def test_only_a_map_taken_after_the_last_answer_with_the_eye_on_it_is_used() -> 
     assert att.usable_map().header.stamp == 7.0  # another camera's maps are not used
 
 
-def test_a_fixated_place_is_inhibited_at_least_over_the_angle_and_a_blank_pixel_too() -> None:
+def test_a_fixated_place_is_inhibited_over_the_angle_within_bounds_and_a_blank_pixel_too(
+        ) -> None:
+    for distance, expected in ((0.3, MIN_RADIUS_M), (20.0, 0.3)):  # the bounds
+        att = Attending(PARAMS)
+        point = np.array([distance, 0.0, 0.1])
+        att.on_saliency(saliency(camera(target=point), [[128.0, 128.0, 1.0]], stamp=1.0))
+        att.next_choice(AssociativeMemory(LAYOUT), 0.0)
+        att.on_answer(fixated(point, 2.0), 1.0)
+        assert att.inhibition.places[-1].radius == pytest.approx(expected)
     att = Attending(PARAMS)
     memory = AssociativeMemory(LAYOUT)
     cam = camera(target=(4.0, 0.0, 0.1))

@@ -19,6 +19,7 @@ COMMANDS = (
     "cambio.cli.snapshot",
     "cambio.cli.scenario",
     "cambio.cli.look",
+    "cambio.cli.search",
     "cambio.cli.dynamixel_emulator",
     "cambio.cli.keys",
     "cambio.cli.bag",

@@ -8,9 +8,12 @@ choice is a pixel request for the map's camera; perception resolves it on its de
 disparity), so nothing here needs to know the scene.
 
 - **Inhibition of return** (:class:`InhibitionOfReturn`): every place fixated is remembered
-  as a world point (m, world frame), so that it survives head movements. A place's strength
+  as a world point (m, world frame), so that it survives head movements, with a radius: the
+  one that subtends ``inhibition_angle_deg`` from the camera, within :data:`MIN_RADIUS_M`
+  and ``inhibition_radius_m`` (an object far away fills less of the view, one near by more;
+  the cap keeps neighbours on a far shelf apart). A place's strength
   halves every ``half_life_s`` (2^(−age/half_life)); while it is at least one half (for one
-  half-life) every ray passing within ``radius_m`` of it is excluded, and after that such a
+  half-life) every ray passing within its radius is excluded, and after that such a
   ray's saliency is scaled by ``1 − strength`` until the place is forgotten (strength under
   1 %). A pixel that showed nothing to look at (no surface, unreachable) is inhibited as a
   direction: the point :data:`FAILED_RANGE_M` along its ray, with the radius that subtends
@@ -44,6 +47,8 @@ RELEASE = 0.5
 """A place whose strength is at least this excludes the rays near it (one half-life)."""
 FORGET = 0.01
 """A place whose strength falls under this is forgotten."""
+MIN_RADIUS_M = 0.05
+"""The smallest radius of a fixated place (m), however near it is."""
 FAILED_RANGE_M = 5.0
 """A pixel that showed nothing to look at is inhibited at the point this far along its ray."""
 FAILED_ANGLE_RAD = math.radians(3.0)
@@ -300,8 +305,8 @@ class Attending:
             radius = self.params["inhibition_radius_m"]
             if self.choice is not None:
                 distance = float(np.linalg.norm(np.asarray(state.target) - self.choice.origin))
-                radius = max(radius, distance * math.tan(math.radians(
-                    self.params["inhibition_angle_deg"])))
+                radius = min(radius, max(MIN_RADIUS_M, distance * math.tan(math.radians(
+                    self.params["inhibition_angle_deg"]))))
             self.inhibition.add(state.target, now, radius)
             self.fixated = state
             if self.search is not None:

@@ -216,10 +216,12 @@ class AssociativeMemory:
         numbers = [int(mt.group(1)) for p in self.patterns if (mt := _AUTO_LABEL.match(p.label))]
         return f"object_{max(numbers, default=0) + 1}"
 
-    def attempt(self, name: str = "", learn: bool = True) -> Attempt:
+    def attempt(self, name: str = "", learn: bool = True,
+                threshold: float | None = None) -> Attempt:
         """A new recognition attempt for one object in focus; ``name`` labels it if learned
-        (``learn`` False: an object not recognized ends ``unknown``, memory unchanged)."""
-        return Attempt(self, name, learn)
+        (``learn`` False: an object not recognized ends ``unknown``, memory unchanged);
+        ``threshold``: the activation it needs instead of the memory's."""
+        return Attempt(self, name, learn, threshold)
 
     # --- persistence -----------------------------------------------------------------------
 
@@ -290,10 +292,12 @@ def _patterns(data: object, layout: tuple[str, ...], where: str) -> list[tuple[s
 class Attempt:
     """Recognizing one object in focus: looks accumulate until recognized or learned."""
 
-    def __init__(self, memory: AssociativeMemory, name: str = "", learn: bool = True):
+    def __init__(self, memory: AssociativeMemory, name: str = "", learn: bool = True,
+                 threshold: float | None = None):
         self.memory = memory
         self.name = name
         self.learn = learn
+        self.threshold = threshold
         self.looks = 0
         self._sum: np.ndarray | None = None
         self.outcome: Outcome | None = None
@@ -307,7 +311,8 @@ class Attempt:
         self.looks += 1
         mean = self._sum / self.looks
         label, act, runner_up = self.memory.ranked(mean)
-        if label and act >= self.memory.threshold and act - runner_up >= self.memory.margin:
+        threshold = self.memory.threshold if self.threshold is None else self.threshold
+        if label and act >= threshold and act - runner_up >= self.memory.margin:
             status = "recognized"
         elif self.looks >= self.memory.tries and not self.learn:
             status = "unknown"
