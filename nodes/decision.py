@@ -122,7 +122,7 @@ class DecisionNode(Node):
               "the agent"),
         Param("label", str, "", "what mode search looks for (a label the memory learned)"),
         Param("search_budget", int, 10, "fixations a search may make", min=1),
-        Param("search_threshold", float, 0.8, "activation at which a fixation in mode search "
+        Param("search_threshold", float, 0.7, "activation at which a fixation in mode search "
               "is recognized as the label sought (expected, it needs less than threshold)",
               min=0.0, max=1.0),
         Param("camera", str, "left", "camera whose saliency maps modes saliency and search "
@@ -134,7 +134,7 @@ class DecisionNode(Node):
               "than 0.05 m)", min=0.05, max=10.0),
         Param("inhibition_s", float, 20.0, "half-life of a place's inhibition (s): excluded "
               "for one half-life, then less and less", min=0.1),
-        Param("similarity_power", float, 4.0, "in mode search, the power of the similarity "
+        Param("similarity_power", float, 16.0, "in mode search, the power of the similarity "
               "to the label's patterns that weighs each salient point", min=0.0, max=64.0),
         Param("head", str, "", "the agent's head description, for where its face is in mode "
               "meeting ('' = the default head)"),

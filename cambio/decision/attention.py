@@ -27,7 +27,9 @@ disparity), so nothing here needs to know the scene.
   one eye's window gives (the grey-level statistics of that eye's fovea and the colour of the
   spot). The fixated candidate is then recognized as usual (both eyes' features); the search
   ends ``found`` when it is recognized as the label, ``not_found`` when the fixation budget is
-  spent (:class:`Search`).
+  spent (:class:`Search`). A search starts with no place inhibited (those of earlier
+  looks were not rejected as the label): its inhibition of return is that of its own
+  fixations.
 """
 
 from __future__ import annotations
@@ -319,8 +321,11 @@ class Attending:
     # --- search ----------------------------------------------------------------------------
 
     def start_search(self, label: str) -> list[m.SearchResult]:
-        """Begin a search for ``label`` (a search under way ends ``not_found``, superseded)."""
+        """Begin a search for ``label`` (a search under way ends ``not_found``, superseded).
+        The places inhibited before are forgotten: a place looked at for another reason has
+        not been rejected as ``label``."""
         out = []
+        self.inhibition.places = []
         self._searches += 1
         if self.search is not None and not self.search.ended:
             out.append(self.search.result(m.SearchStatus.NOT_FOUND,
