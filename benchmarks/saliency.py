@@ -51,8 +51,8 @@ from cambio.vision.fovea import binocular_fovea
 from cambio.vision.saliency import saliency, saliency_message
 
 STEP_S = 2.0
-PARAMS = {"camera": "left", "look_tol_deg": 0.5, "inhibition_radius_m": 0.3,
-          "inhibition_angle_deg": 8.0, "inhibition_s": 20.0, "similarity_power": 16.0,
+PARAMS = {"camera": "left", "look_tol_deg": 0.5, "inhibition_radius_m": 0.5,
+          "inhibition_angle_deg": 10.0, "inhibition_s": 20.0, "similarity_power": 16.0,
           "search_budget": 30}
 """The decision node's defaults (nodes/decision.py)."""
 SEARCH_THRESHOLD = 0.7

@@ -127,10 +127,10 @@ class DecisionNode(Node):
               min=0.0, max=1.0),
         Param("camera", str, "left", "camera whose saliency maps modes saliency and search "
               "look at", choices=topics.CAMERAS),
-        Param("inhibition_angle_deg", float, 8.0, "a place fixated inhibits the rays passing "
+        Param("inhibition_angle_deg", float, 10.0, "a place fixated inhibits the rays passing "
               "within the radius that subtends this angle from the camera (deg) …", min=0.0,
               max=45.0),
-        Param("inhibition_radius_m", float, 0.3, "… but no more than this (m; and no less "
+        Param("inhibition_radius_m", float, 0.5, "… but no more than this (m; and no less "
               "than 0.05 m)", min=0.05, max=10.0),
         Param("inhibition_s", float, 20.0, "half-life of a place's inhibition (s): excluded "
               "for one half-life, then less and less", min=0.1),

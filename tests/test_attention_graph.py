@@ -10,6 +10,7 @@ at that pixel, at that depth)."""
 from __future__ import annotations
 
 import collections
+import re
 import subprocess
 import sys
 import time
@@ -32,7 +33,7 @@ ON_TARGET_DEG = 0.5
 MIN_VISIBLE_PX = 30
 """An object counts as in view when at least this many pixels of the eye image show it."""
 SEARCH_BUDGET = 6
-INHIBITION_DEG, INHIBITION_MAX_M, HALF_LIFE_S = 8.0, 0.3, 20.0
+INHIBITION_DEG, INHIBITION_MAX_M, HALF_LIFE_S = 10.0, 0.5, 20.0
 """The decision node's defaults, which the revisit check mirrors."""
 
 
@@ -44,6 +45,7 @@ class Watch:
         self.client = client
         self.fixations: list[m.GazeState] = []
         self.landed: dict[int, str] = {}  # index in fixations -> surface name
+        self.eye: dict[int, np.ndarray] = {}  # index -> the left eye's centre there (m)
         self.recognitions: list[m.Recognition] = []
         self.depth: collections.deque[m.Depth] = collections.deque(maxlen=30)
         self.scene: m.Scene | None = None
@@ -70,6 +72,7 @@ class Watch:
                 name = self.surface(state, frame)
                 if name is not None:
                     self.landed[i] = name
+                    self.eye[i] = frame.camera.pose_matrix()[:3, 3]
                 elif frame.header.stamp > state.header.stamp + 5.0:
                     self.landed[i] = "?"  # no frame with the eye on it
 
@@ -146,14 +149,16 @@ def test_saliency_fixates_the_objects_in_view_without_revisits_and_learns_them(g
     covered = visible & set(landed)
     assert len(covered) >= 0.75 * n, (landed, visible)
     # no revisit while inhibited: each fixation outside the inhibited places of those before
+    # (a place's radius subtends 10° from the eye, within 0.05 … 0.5 m; 0.8 of it here, as
+    # the eye's centre moved a little between the choice and the frame seen here)
     for j, later in enumerate(first):
-        for earlier in first[:j]:
+        for i, earlier in enumerate(first[:j]):
             age = later.header.stamp - earlier.header.stamp
-            eye = np.asarray(earlier.target) - np.asarray(later.fixation or earlier.target)
-            radius = min(INHIBITION_MAX_M, max(MIN_RADIUS_M, 0.8 * np.linalg.norm(eye)
-                                               * np.tan(np.radians(INHIBITION_DEG))))
+            distance = np.linalg.norm(np.asarray(earlier.target) - watch.eye[start_at + i])
+            radius = min(INHIBITION_MAX_M, max(MIN_RADIUS_M, distance * np.tan(np.radians(
+                INHIBITION_DEG))))
             gap = np.linalg.norm(np.asarray(later.target) - np.asarray(earlier.target))
-            assert age >= HALF_LIFE_S or gap >= 0.8 * radius, (landed, j, gap, radius)
+            assert age >= HALF_LIFE_S or gap >= 0.8 * radius, (landed, i, j, gap, radius)
     # each fixation recognized or learned, under the name perception gave the surface there
     learned = {r.label for r in watch.recognitions if r.learned}
     assert learned and learned <= set(names) and memory.exists()
@@ -166,9 +171,8 @@ def test_search_finds_each_learned_object_and_gives_up_on_an_unlearned_label(gra
     fixated_now = watch.landed_on(len(watch.fixations) - 1)
     client.node_request("decision", {"op": "set_param", "name": "search_budget",
                                      "value": SEARCH_BUDGET})
-    for label in learned:
-        if label == fixated_now:
-            continue
+    wanted = [label for label in learned if label != fixated_now]
+    for label in wanted[:-1]:
         since = start(client, "decision", label, None)
         result = wait_result(client, label, since, timeout=60)
         assert result is not None and result.status == "found", f"{label}: {result}\n" + \
@@ -177,7 +181,19 @@ def test_search_finds_each_learned_object_and_gives_up_on_an_unlearned_label(gra
         here = len(watch.fixations) - 1
         assert np.allclose(watch.fixations[here].target, result.point)
         assert watch.landed_on(here) == label, (label, result)
-        fixated_now = label
+    last = wanted[-1]  # and the last one by the command line
+    out = subprocess.run([sys.executable, "-m", "cambio.cli.main", "search", last],
+                         env=graph_env(g.master), capture_output=True, text=True, timeout=90)
+    assert out.returncode == 0, out.stdout + out.stderr
+    said = re.match(rf"found {last!r} at \[(.+)\] m on {last!r} after \d+ fixations? ",
+                    out.stdout)
+    assert said, out.stdout
+    point = np.array([float(v) for v in said.group(1).split(",")])
+    watch.spin_until(lambda: any(np.allclose(f.target, point, atol=1e-3)
+                                 for f in watch.fixations), 5, "the fixation the search found")
+    here = max(i for i, f in enumerate(watch.fixations) if np.allclose(f.target, point,
+                                                                       atol=1e-3))
+    assert watch.landed_on(here) == last
     out = subprocess.run([sys.executable, "-m", "cambio.cli.main", "search", "unicorn",
                           "--budget", "2", "--timeout", "60"], env=graph_env(g.master),
                          capture_output=True, text=True, timeout=90)
