@@ -1,7 +1,7 @@
 """Saliency: the map's cost, where saliency fixations land, and how fast search finds objects.
 
     python benchmarks/saliency.py [--scene launch/scenes/default.yaml] [--frames 200]
-                                  [--fixations 30] [--budget 30] [--seed 1]
+                                  [--fixations 30] [--budget 15] [--seed 1] [--cost-only]
 
 Headless, in one process: the scene is rendered as the agent's eyes see it (moderngl, EGL),
 perception's saliency message (:func:`cambio.vision.saliency.saliency_message`) is computed
@@ -17,7 +17,8 @@ Printed:
 
 1. the saliency map's cost per 256×256 eye frame (:func:`cambio.vision.saliency.saliency`,
    and the whole message with 16 peaks and their window features): median and p99 over
-   ``--frames`` frames of views along the run;
+   ``--frames`` frames of views of the scene's objects, and the load average (the machine is
+   shared: the minimum is the cost without contention);
 2. the first ``--fixations`` fixations in mode ``saliency`` from the rest pose: the fraction on
    objects, the fraction of the first N (N = the objects visible at rest) on objects, and how
    many of those visible objects the first N cover;
@@ -32,6 +33,7 @@ Printed:
 from __future__ import annotations
 
 import argparse
+import os
 import random
 import time
 
@@ -160,8 +162,9 @@ def map_cost(world: World, frames: int) -> None:
             fn(im)
             times.append(time.perf_counter() - t)
         ms = np.array(times) * 1e3
-        print(f"{what}: median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms "
-              f"({frames} frames of 256×256)")
+        print(f"{what}: median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms, "
+              f"min {ms.min():.2f} ms ({frames} frames of 256×256; load average "
+              f"{os.getloadavg()[0]:.1f})")
 
 
 def visible_objects(world: World) -> set[str]:
@@ -254,11 +257,14 @@ def main() -> None:
     ap.add_argument("--scene", default="launch/scenes/default.yaml")
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--fixations", type=int, default=30)
-    ap.add_argument("--budget", type=int, default=30)
+    ap.add_argument("--budget", type=int, default=15)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--cost-only", action="store_true", help="only the map's cost")
     args = ap.parse_args()
     world = World(args.scene)
     map_cost(world, args.frames)
+    if args.cost_only:
+        return
     memory = saliency_run(world, args.fixations)
     search_run(world, memory, args.budget, args.seed)
     world.renderer.release()

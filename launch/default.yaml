@@ -15,7 +15,8 @@ arguments:
   - {name: vergence_source, default: zbuffer, description: "target depth from the Z-buffer (zbuffer) or stereo disparity (disparity)"}
   - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
   - {name: dynamixel_config, default: "", description: "Dynamixel configuration ('' = packaged)"}
-  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence or meeting (each avatar in turn)"}
+  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence, meeting (each avatar in turn), saliency (the most salient point not yet seen) or search (for label)"}
+  - {name: label, default: "", description: "what decision_mode search looks for (a learned label)"}
   - {name: sequence, default: "[]", description: "object names to look at in turn, for decision_mode sequence (a YAML list)"}
   - {name: recognize, default: "true", description: "recognize (or learn) what each fixation shows"}
   - {name: memory_file, default: "", description: "associative memory file (JSON) kept across runs ('' = none)"}
@@ -54,6 +55,7 @@ nodes:
     parameters:
       mode: $(arg decision_mode)
       sequence: $(arg sequence)
+      label: $(arg label)
       recognize: $(arg recognize)
       memory_file: $(arg memory_file)
       dwell_s: $(arg dwell_s)

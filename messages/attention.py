@@ -41,6 +41,9 @@ class Saliency(Message):
     layout: list[str] = field(default_factory=list)
 
     def content_error(self) -> str | None:
+        problem = self.camera.problem((self.camera.height, self.camera.width))
+        if problem:
+            return problem
         h, w = self.map.shape
         if not (math.isfinite(self.cell_px) and self.cell_px >= 1.0):
             return f"field 'cell_px': expected a finite number ≥ 1, got {self.cell_px!r}"
