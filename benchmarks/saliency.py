@@ -67,9 +67,7 @@ class World:
         self.scene = load_scene(scene_path)
         self.head = HeadDescription()
         self.renderer = Renderer(self.scene, self.head)
-        self.names = {i + 1: o.name for i, o in enumerate(self.scene.objects)}
-        self.names.update({len(self.scene.objects) + 1 + i: a.name
-                           for i, a in enumerate(self.scene.avatars)})
+        self.names = {i: name for name, i in self.scene.object_ids().items()}
         self.planes = {o.name for o in self.scene.objects if o.shape == "plane"}
         self.q = np.zeros(5)
         self.policy, self.timing = ThesisPolicy(), TimingConfig()
