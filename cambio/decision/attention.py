@@ -36,13 +36,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from cambio import messages as m
 from cambio.camera import unproject
-from cambio.decision.memory import EPSILON, AssociativeMemory
+from cambio.decision.memory import EPSILON, AssociativeMemory, Outcome
 from cambio.vision.features import feature_blocks
 
 RELEASE = 0.5
@@ -199,7 +200,7 @@ class Search:
         fixations, but a search makes at most three requests per fixation of its budget."""
         return self.fixations < self.budget and self.requests < 3 * self.budget
 
-    def result(self, status: m.SearchStatus, **fields) -> m.SearchResult:
+    def result(self, status: m.SearchStatus, **fields: Any) -> m.SearchResult:
         """This search's :class:`~cambio.messages.SearchResult` with ``status``; a final one
         ends it."""
         if status != m.SearchStatus.SEARCHING:
@@ -251,7 +252,7 @@ class Attending:
     Times: ``now`` on the node's monotonic clock (inhibition ages), message stamps on the
     graph's clock (freshness of a map)."""
 
-    def __init__(self, params):
+    def __init__(self, params: Mapping[str, Any]) -> None:
         self.params = params
         self.inhibition = InhibitionOfReturn(params["inhibition_radius_m"], params["inhibition_s"])
         self.latest: m.Saliency | None = None
@@ -347,7 +348,8 @@ class Attending:
     def searching(self) -> bool:
         return self.search is not None and not self.search.ended
 
-    def on_recognition(self, outcome, memory: AssociativeMemory) -> list[m.SearchResult]:
+    def on_recognition(self, outcome: Outcome | None,
+                       memory: AssociativeMemory) -> list[m.SearchResult]:
         """The recognition of the last fixation (an :class:`~cambio.decision.memory.Outcome`,
         None when none came in time): the search ends found, or not found once its budget is
         spent."""
