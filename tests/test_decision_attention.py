@@ -226,3 +226,16 @@ def test_a_search_for_an_unlearned_label_says_so_and_a_new_search_supersedes() -
     assert [(r.label, r.status) for r in second] == [("ball", "not_found"), ("box", "searching")]
     assert "superseded" in second[0].reason
     assert [r.status for r in att.start_search("")] == ["not_found", "searching", "not_found"]
+
+
+@pytest.mark.parametrize("argv, error", [
+    (["search", " "], "the label must not be empty"),
+    (["search", "ball", "--budget", "0"], "--budget needs at least 1 fixation"),
+    (["search", "ball", "--timeout", "nan"], "--timeout needs seconds > 0"),
+    (["search", "ball", "--timeout", "-1"], "--timeout needs seconds > 0")])
+def test_cambio_search_refuses_bad_arguments_before_touching_a_graph(argv, error,
+                                                                      capsys) -> None:
+    from cambio.cli.main import main
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2 and error in capsys.readouterr().err
