@@ -66,8 +66,6 @@ by repeating the image's last column or row)."""
 CONTRAST_FLOOR = 1.0 / 1024.0
 """A map whose largest value is below this (grey levels, about a quarter of an 8-bit step) has
 no contrast: it is all zeros rather than noise scaled up to 1."""
-FEATURES = ("intensity", "edges", "curvature", "colour")
-"""The conspicuity maps averaged into the saliency map."""
 
 # Kernel columns of the responses (KERNELS order: g0x g0y g1x g1y g2x g2y), flipped for
 # convolution as features.feature_maps does.
@@ -148,34 +146,34 @@ def level_features(level: np.ndarray) -> np.ndarray:
         0.5 * (r[1:, 0] + r[1:, 1])])
 
 
-def local_maxima(m: np.ndarray) -> np.ndarray:
+def local_maxima(maps: np.ndarray) -> np.ndarray:
     """Boolean mask of the cells of …×H×W maps that no 8-neighbour (in the same map)
     exceeds."""
-    h, w = m.shape[-2:]
-    padded = np.pad(m, [(0, 0)] * (m.ndim - 2) + [(1, 1), (1, 1)], mode="constant",
+    h, w = maps.shape[-2:]
+    padded = np.pad(maps, [(0, 0)] * (maps.ndim - 2) + [(1, 1), (1, 1)], mode="constant",
                     constant_values=-np.inf)
     around = padded[..., :h, :w].copy()
     for dy, dx in ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1), (2, 2)):
         np.maximum(around, padded[..., dy:dy + h, dx:dx + w], out=around)
-    return m >= around
+    return maps >= around
 
 
-def normalise(m: np.ndarray) -> np.ndarray:
-    """Itti–Koch N(·) of each H×W map of ``m`` (…×H×W): scaled to [0, 1], then weighted by
+def normalise(maps: np.ndarray) -> np.ndarray:
+    """Itti–Koch N(·) of each H×W map of ``maps`` (…×H×W): scaled to [0, 1], then weighted by
     ``(1 − m̄)²``, m̄ the mean of its local maxima other than its largest (a second cell with
     the top value counts as another maximum of 1; m̄ = 0 when there are none). A map whose
     largest value is below :data:`CONTRAST_FLOOR` gives zeros."""
-    top = m.max(axis=(-2, -1), keepdims=True)
+    top = maps.max(axis=(-2, -1), keepdims=True)
     flat = top < CONTRAST_FLOOR
-    m = np.where(flat, 0.0, m / np.where(flat, 1.0, top)).astype(np.float32)
-    maxima = local_maxima(m)
-    tops = maxima & (m >= 1.0)
+    maps = np.where(flat, 0.0, maps / np.where(flat, 1.0, top)).astype(np.float32)
+    maxima = local_maxima(maps)
+    tops = maxima & (maps >= 1.0)
     others = maxima & ~tops
     count = others.sum(axis=(-2, -1)) + np.maximum(tops.sum(axis=(-2, -1)) - 1, 0)
-    total = np.where(others, m, 0.0).sum(axis=(-2, -1)) + np.maximum(
+    total = np.where(others, maps, 0.0).sum(axis=(-2, -1)) + np.maximum(
         tops.sum(axis=(-2, -1)) - 1, 0)
     mean = total / np.maximum(count, 1)
-    return m * ((1.0 - mean) ** 2)[..., None, None].astype(np.float32)
+    return maps * ((1.0 - mean) ** 2)[..., None, None].astype(np.float32)
 
 
 def saliency(image: np.ndarray) -> np.ndarray:
@@ -202,7 +200,7 @@ def saliency(image: np.ndarray) -> np.ndarray:
     return out / top if top > 0.0 else out
 
 
-def peaks(m: np.ndarray, cell: float = CELL, count: int = 8, separation: float = 3.0,
+def peaks(smap: np.ndarray, cell: float = CELL, count: int = 8, separation: float = 3.0,
           floor: float = 0.05) -> np.ndarray:
     """The ``count`` most salient points of a saliency map: its local maxima of value at least
     ``floor``, strongest first, each at least ``separation`` map cells from every stronger one
@@ -210,8 +208,8 @@ def peaks(m: np.ndarray, cell: float = CELL, count: int = 8, separation: float =
     coordinates (pixels) of the cell's centre, ``cell`` the side of a cell in image pixels."""
     if count < 1:
         raise ValueError(f"peak count must be at least 1, got {count!r}")
-    rows, cols = np.nonzero(local_maxima(m) & (m >= floor))
-    order = np.argsort(-m[rows, cols], kind="stable")
+    rows, cols = np.nonzero(local_maxima(smap) & (smap >= floor))
+    order = np.argsort(-smap[rows, cols], kind="stable")
     rows, cols = rows[order], cols[order]
     kept: list[int] = []
     for k in range(len(rows)):
@@ -221,7 +219,7 @@ def peaks(m: np.ndarray, cell: float = CELL, count: int = 8, separation: float =
             continue
         kept.append(k)
     r, c = rows[kept], cols[kept]
-    return np.stack([(c + 0.5) * cell, (r + 0.5) * cell, m[r, c]], axis=1)
+    return np.stack([(c + 0.5) * cell, (r + 0.5) * cell, smap[r, c]], axis=1)
 
 
 def eye_layout(eye: str) -> list[str]:
