@@ -61,6 +61,8 @@ class Saliency(Message):
                 len(self.peaks), len(self.layout)):
             return (f"field 'peak_features': shape {list(self.peak_features.shape)}, expected "
                     f"[{len(self.peaks)}, {len(self.layout)}] (peaks × layout)")
+        if self.peak_features is not None and not np.all(np.isfinite(self.peak_features)):
+            return "field 'peak_features': non-finite values"
         return None
 
 

@@ -176,7 +176,10 @@ def test_inconsistent_saliency_messages_are_refused_naming_the_field() -> None:
                           (dict(cell_px=0.5), "cell_px"),
                           (dict(peaks=[[1.0, 2.0]], peak_features=None), "peaks"),
                           (dict(peaks=[[1.0, 2.0, 0.5]],
-                                peak_features=np.zeros((2, 51), np.float32)), "peak_features")):
+                                peak_features=np.zeros((2, 51), np.float32)), "peak_features"),
+                          (dict(peaks=[[1.0, 2.0, 0.5]],
+                                peak_features=np.full((1, 51), np.inf, np.float32)),
+                           "peak_features")):
         bad = m.Saliency(**{**{f: getattr(good, f) for f in ("camera", "map", "cell_px",
                                                               "peaks", "peak_features",
                                                               "layout")}, **change})
