@@ -18,8 +18,7 @@ Modes (parameter ``mode``):
 - ``saliency`` (bottom-up attention): looks at the most salient point of the latest saliency
   map of ``camera``'s image (``/perception/saliency``), then the next, with inhibition of
   return in world coordinates (``inhibition_angle_deg``, ``inhibition_radius_m``,
-  ``inhibition_s``), by pixel
-  requests: from images and depth alone, never ``/env/scene``
+  ``inhibition_s``), by pixel requests: from images and depth alone, never ``/env/scene``
   (:mod:`cambio.decision.attention`). Each fixation is recognized (or learned) as in the
   other modes, a new object under the name perception gives the fixated surface, else
   ``object_N``.
@@ -53,9 +52,10 @@ one stops the node, naming the problem) and written after each learned object, s
 objects survive restarts.
 
 Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState), ``/perception/features``
-(Features, latest only), ``/perception/saliency`` (Saliency, latest only) and, in ``meeting``, ``/head/joint_states`` (JointState, latest only:
-where the agent's face is); publishes ``/attention/request`` (AttentionRequest of kind ``object``),
-``/decision/recognition`` (Recognition), ``/decision/search`` (SearchResult) and, in
+(Features, latest only), ``/perception/saliency`` (Saliency, latest only) and, in
+``meeting``, ``/head/joint_states`` (JointState, latest only: where the agent's face is);
+publishes ``/attention/request`` (AttentionRequest of kind ``object``; ``pixel`` in modes
+``saliency`` and ``search``), ``/decision/recognition`` (Recognition), ``/decision/search`` (SearchResult) and, in
 ``meeting``, ``/avatars/<name>/joint_states``.
 """
 
