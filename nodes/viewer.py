@@ -3,13 +3,15 @@
 Serves ``http://HOST:PORT/`` (``127.0.0.1:8080`` by default; port 0 picks a free one) and logs
 that URL on start; a port in use stops the node (exit status 2) with a line naming it. The
 page shows the overview and both eye images with the image centre and the fixation point
-marked, each eye's depth, the fovea's eight images, the gaze state, the last recognition,
+marked, each eye's depth, the fovea's eight images, the left eye's saliency map with its peaks,
+the gaze state, the last recognition,
 rolling plots of the joints and the eye errors, and the graph's nodes; a click on a camera view
 asks to look at that pixel, and the page can ask for a scene object by name or a world point
 and change the policy, the vergence source and the decision mode.
 
 Subscribes (only once a browser is connected, for the images): ``/env/{left,right,overview}/
 image`` and ``/env/{left,right}/depth`` (Latest 1), ``/perception/fovea`` (Latest 1),
+``/perception/saliency`` (Latest 1; the left eye's maps),
 ``/head/joint_states`` (Latest 1), ``/gaze/state`` (keep all: every answer to a request),
 ``/decision/recognition`` (keep all), ``/env/scene`` (Latest 1).
 
@@ -51,7 +53,7 @@ from cambio.cli.gaze_request import (
 from cambio.messages import topics
 from cambio.render.png import encode_png
 from cambio.runtime import KeepAll, Latest, Node, Param, Pub, Sub, resolve_node_class, transport
-from cambio.viewer.frames import depth_view, fovea_mosaic
+from cambio.viewer.frames import depth_view, fovea_mosaic, saliency_view
 from cambio.viewer.server import ViewerServer
 
 TRANSIENT_PHASES = frozenset(m.PHASES) - m.FINAL_PHASES
@@ -88,7 +90,8 @@ class ViewerNode(Node):
                     for cam in topics.CAMERAS),
                   *(Sub(topics.depth_topic(cam), m.Depth, Latest(1), when=PAGE_OPEN)
                     for cam in DEPTH_CAMERAS),
-                  Sub(topics.FOVEA, m.Fovea, Latest(1), when=PAGE_OPEN))
+                  Sub(topics.FOVEA, m.Fovea, Latest(1), when=PAGE_OPEN),
+                  Sub(topics.SALIENCY, m.Saliency, Latest(1), when=PAGE_OPEN))
     PARAMS = (
         Param("host", str, "127.0.0.1", "address to serve on (0.0.0.0: every interface)"),
         Param("port", int, 8080, "TCP port of the page (0: a free one)", min=0, max=65535),
@@ -140,6 +143,7 @@ class ViewerNode(Node):
             self.subscribe(topics.depth_topic(camera), m.Depth,
                            lambda msg, c=camera: self.on_depth(c, msg), queue=Latest(1))
         self.subscribe(topics.FOVEA, m.Fovea, self.on_fovea, queue=Latest(1))
+        self.subscribe(topics.SALIENCY, m.Saliency, self.on_saliency, queue=Latest(1))
         self._images_subscribed = True
 
     def on_image(self, camera: str, msg: m.Image) -> None:
@@ -155,6 +159,13 @@ class ViewerNode(Node):
     def on_fovea(self, msg: m.Fovea) -> None:
         images = msg.images
         self.server.set_frame("fovea", lambda: encode_png(fovea_mosaic(images)))
+
+    def on_saliency(self, msg: m.Saliency) -> None:
+        if msg.camera.name != "left":
+            return
+        smap, cell = msg.map, max(int(round(msg.cell_px)), 1)
+        peaks = np.asarray(msg.peaks, float).reshape(-1, 3)
+        self.server.set_frame("saliency", lambda: encode_png(saliency_view(smap, cell, peaks)))
 
     def on_joints(self, msg: m.JointState) -> None:
         self.server.set_state("joints", {"t": msg.header.stamp, "name": list(msg.name),

@@ -112,6 +112,9 @@ def test_the_page_loads_with_every_view_and_the_graph(live: Live) -> None:
                      'img[data-camera="overview"]', "#depth-left", "#depth-right"):
         assert int(page.locator(selector).get_attribute("data-width")) > 0, selector
     page.wait_for_function("() => (window.cambioViewer.frames.fovea || 0) > 0", timeout=20_000)
+    page.wait_for_function("() => (window.cambioViewer.frames.saliency || 0) > 0",
+                           timeout=20_000)
+    assert int(page.locator("#saliency").get_attribute("data-width")) == 256  # 64 cells × 4
     sizes = [[int(page.locator(f'img[data-camera="{c}"]').get_attribute(f"data-{k}"))
               for k in ("width", "height")] for c in ("left", "overview")]
     assert sizes == [[256, 256], [512, 384]]

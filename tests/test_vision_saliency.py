@@ -8,6 +8,7 @@ import pytest
 
 from cambio import messages as m
 from cambio.messages import MessageError, decode, encode, topics
+from cambio.viewer.frames import saliency_view
 from cambio.vision.features import LAYOUT, features
 from cambio.vision.fovea import binocular_fovea
 from cambio.vision.saliency import (
@@ -185,3 +186,15 @@ def test_inconsistent_saliency_messages_are_refused_naming_the_field() -> None:
                                                               "layout")}, **change})
         with pytest.raises(MessageError, match=field):
             encode(topics.SALIENCY, bad)
+
+
+def test_the_viewers_saliency_view_is_the_map_at_image_size_with_the_peaks_marked() -> None:
+    smap = np.zeros((64, 64), np.float32)
+    smap[10, 20], smap[40, 5] = 1.0, 0.5
+    view = saliency_view(smap, CELL, peaks(smap, CELL, count=2))
+    assert view.shape == (256, 256, 3) and view.dtype == np.uint8
+    assert view[10 * 4 + 2, 20 * 4 + 2].tolist() == [255, 255, 255]  # a peak's dot
+    assert view[40 * 4, 5 * 4].tolist() == [127, 75, 20]  # half as salient, half as bright
+    assert not view[0, 0].any()
+    with pytest.raises(ValueError, match="saliency map"):
+        saliency_view(np.zeros(5), CELL)

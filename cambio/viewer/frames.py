@@ -1,5 +1,6 @@
-"""Images the page shows that the graph does not publish as such: a depth view and the fovea
-mosaic, both H×W×3 uint8 RGB ready for :func:`cambio.render.png.encode_png`."""
+"""Images the page shows that the graph does not publish as such: a depth view, the fovea
+mosaic and a saliency view, each H×W×3 uint8 RGB ready for
+:func:`cambio.render.png.encode_png`."""
 
 from __future__ import annotations
 
@@ -35,3 +36,19 @@ def fovea_mosaic(images: np.ndarray) -> np.ndarray:
     out = padded.transpose(0, 2, 1, 3).reshape(eyes * step, levels * step)
     out = out[:-FOVEA_GAP, :-FOVEA_GAP]
     return np.repeat(out[:, :, None], 3, axis=2)
+
+
+def saliency_view(smap: np.ndarray, cell: int, peaks: np.ndarray | None = None) -> np.ndarray:
+    """A saliency map (h×w in [0, 1]) at image size (each cell ``cell``×``cell`` pixels), dark
+    to bright orange, with its peaks (K×3 rows ``[u, v, value]`` in image pixels) marked by a
+    white 3×3 dot, the strongest first."""
+    if smap.ndim != 2 or cell < 1:
+        raise ValueError(f"expected an h×w saliency map and a cell of ≥ 1 pixel, got shape "
+                         f"{smap.shape} and cell {cell!r}")
+    level = np.clip(np.nan_to_num(smap), 0.0, 1.0).repeat(cell, axis=0).repeat(cell, axis=1)
+    out = (level[..., None] * np.array([255.0, 150.0, 40.0])).astype(np.uint8)
+    h, w = out.shape[:2]
+    for u, v, _ in np.asarray(peaks if peaks is not None else [], float).reshape(-1, 3):
+        col, row = int(np.clip(u, 0, w - 1)), int(np.clip(v, 0, h - 1))
+        out[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2] = 255
+    return out

@@ -7,7 +7,7 @@ const DEG = 180 / Math.PI;
 const FRAME_IMAGES = {
   left: 'img[data-camera="left"]', right: 'img[data-camera="right"]',
   overview: 'img[data-camera="overview"]', left_depth: "#depth-left",
-  right_depth: "#depth-right", fovea: "#fovea",
+  right_depth: "#depth-right", fovea: "#fovea", saliency: "#saliency",
 };
 
 const viewer = {
