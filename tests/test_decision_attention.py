@@ -239,3 +239,19 @@ def test_cambio_search_refuses_bad_arguments_before_touching_a_graph(argv, error
     with pytest.raises(SystemExit) as stop:
         main(argv)
     assert stop.value.code == 2 and error in capsys.readouterr().err
+
+
+def test_a_map_from_an_eye_that_settled_off_target_is_used_within_its_reported_error() -> None:
+    """A servo that stops 1° off the target (control reports it in eye_error) still gets its
+    next map used; 1° more is a frame from before the eye arrived."""
+    att = Attending(PARAMS)
+    target = np.array([2.0, 0.0, 0.1])
+    state = fixated(target, 1.0)
+    state.eye_error = {"left": math.radians(1.0), "right": math.radians(0.2)}
+    att.on_answer(state, 0.0)
+    off = np.array([2.0, -2.0 * math.tan(math.radians(1.3)), 0.1])  # 1.3° off, from the origin
+    att.on_saliency(saliency(camera(position=(0.0, 0.0, 0.1), target=off), [], stamp=2.0))
+    assert att.usable_map() is not None
+    further = np.array([2.0, -2.0 * math.tan(math.radians(1.7)), 0.1])
+    att.on_saliency(saliency(camera(position=(0.0, 0.0, 0.1), target=further), [], stamp=3.0))
+    assert att.usable_map() is None

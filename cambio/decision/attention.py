@@ -275,13 +275,17 @@ class Attending:
 
     def usable_map(self) -> m.Saliency | None:
         """The latest map if its image was taken after the last answer, with the camera on
-        the last fixation (within ``look_tol_deg``); None while there is none."""
+        the last fixation (within ``look_tol_deg`` more than the eye's error control reported
+        there); None while there is none."""
         msg = self.latest
         if msg is None or msg.header.stamp < self.fresh_after:
             return None
-        target = self.fixated.target if self.fixated is not None else None
-        if target is not None and (math.degrees(sight_error(msg.camera, target))
-                                   > max(self.params["look_tol_deg"], 0.0)):
+        if self.fixated is None or self.fixated.target is None:
+            return msg
+        # the eye may have settled off the target by control's own tolerance (a real servo)
+        settled = math.degrees(self.fixated.eye_error.get(msg.camera.name, 0.0))
+        tolerance = self.params["look_tol_deg"] + (settled if math.isfinite(settled) else 0.0)
+        if math.degrees(sight_error(msg.camera, self.fixated.target)) > tolerance:
             return None
         return msg
 
