@@ -11,11 +11,10 @@ disparity), so nothing here needs to know the scene.
   as a world point (m, world frame), so that it survives head movements, with a radius: the
   one that subtends ``inhibition_angle_deg`` from the camera, within :data:`MIN_RADIUS_M`
   and ``inhibition_radius_m`` (an object far away fills less of the view, one near by more;
-  the cap keeps neighbours on a far shelf apart). A place's strength
-  halves every ``half_life_s`` (2^(−age/half_life)); while it is at least one half (for one
-  half-life) every ray passing within its radius is excluded, and after that such a
-  ray's saliency is scaled by ``1 − strength`` until the place is forgotten (strength under
-  1 %). A pixel that showed nothing to look at (no surface, unreachable) is inhibited as a
+  the cap keeps neighbours on a far shelf apart). A place's strength halves every
+  ``inhibition_s`` (2^(−age/half-life)); while it is at least one half (for one half-life)
+  every ray passing within its radius is excluded, and after that such a ray's saliency is
+  scaled by ``1 − strength`` until the place is forgotten (strength under 1 %). A pixel that showed nothing to look at (no surface, unreachable) is inhibited as a
   direction: the point :data:`FAILED_RANGE_M` along its ray, with the radius that subtends
   :data:`FAILED_ANGLE_RAD` there.
 - **Saliency**: the next place is the peak of highest saliency × inhibition factor, on a map
@@ -25,8 +24,9 @@ disparity), so nothing here needs to know the scene.
   features of the window there resemble the label's stored patterns, raised to a power
   (``similarity_power``): the activation of :mod:`cambio.decision.memory` on the entries that
   one eye's window gives (the grey-level statistics of that eye's fovea and the colour of the
-  spot). The fixated candidate is then recognized as usual (both eyes' features); the search
-  ends ``found`` when it is recognized as the label, ``not_found`` when the fixation budget is
+  spot). The fixated candidate is then recognized with both eyes' features, without learning
+  and at ``search_threshold`` (the label is expected); the search ends ``found`` when it is
+  recognized as the label, ``not_found`` when the fixation budget is
   spent (:class:`Search`). A search starts with no place inhibited (those of earlier
   looks were not rejected as the label): its inhibition of return is that of its own
   fixations.
