@@ -161,7 +161,12 @@ def feature_vector(fovea: np.ndarray) -> np.ndarray:
 
 def colour_features(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     """The 6 colour entries (layout :data:`COLOUR_LAYOUT`, float32) of two H×W×3 uint8 RGB eye
-    images: the :func:`chromaticity` of each at its centre (the attention window's)."""
+    images (each at least ``COLOUR_PATCH`` pixels a side): the :func:`chromaticity` of each at
+    its centre (the attention window's)."""
+    for image in (left, right):
+        if image.ndim != 3 or image.shape[2] != 3 or min(image.shape[:2]) < COLOUR_PATCH:
+            raise ValueError(f"expected an H×W×3 RGB image of at least {COLOUR_PATCH} pixels, "
+                             f"got shape {image.shape}")
     return np.concatenate([chromaticity(left), chromaticity(right)])
 
 
