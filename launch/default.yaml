@@ -16,7 +16,8 @@ arguments:
   - {name: vergence_source, default: auto, description: "target depth from the Z-buffer (zbuffer), stereo disparity (disparity), or auto: disparity with real cameras, else the Z-buffer"}
   - {name: port, default: "", description: "Dynamixel serial port ('' = the configuration's)"}
   - {name: dynamixel_config, default: "", description: "Dynamixel configuration ('' = packaged)"}
-  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence, meeting (each avatar in turn) or tour (walk through the scene looking at each object)"}
+  - {name: decision_mode, default: scan, description: "idle, scan (each scene object in turn), sequence, meeting (each avatar in turn), tour (walk through the scene looking at each object), saliency (the most salient point not yet seen) or search (for label)"}
+  - {name: label, default: "", description: "what decision_mode search looks for (a learned label)"}
   - {name: sequence, default: "[]", description: "object names to look at in turn, for decision_mode sequence (a YAML list)"}
   - {name: recognize, default: "true", description: "recognize (or learn) what each fixation shows"}
   - {name: memory_file, default: "", description: "associative memory file (JSON) kept across runs ('' = none)"}
@@ -69,6 +70,7 @@ nodes:
     parameters:
       mode: $(arg decision_mode)
       sequence: $(arg sequence)
+      label: $(arg label)
       recognize: $(arg recognize)
       memory_file: $(arg memory_file)
       dwell_s: $(arg dwell_s)

@@ -1,6 +1,7 @@
 """Typed messages and the wire format (see :mod:`cambio.messages.wire`)."""
 
 from . import topics
+from .attention import Saliency, SearchResult, SearchStatus
 from .base import (
     ArraySpec,
     FieldTypeError,
@@ -66,4 +67,5 @@ __all__ = [
     "message_type", "message_types", "point_problem", "register", "topics",
     "BodyOdometry", "FINAL_NAVIGATION_PHASES", "GoalKind", "MAX_BODY_SPEED_M_S", "NavigationGoal",
     "NavigationPhase", "NavigationState", "CAMERA_PHASES", "CameraPhase", "CameraState",
+    "Saliency", "SearchResult", "SearchStatus",
 ]

@@ -21,6 +21,7 @@ COMMANDS = (
     "cambio.cli.experiment",
     "cambio.cli.look",
     "cambio.cli.walk",
+    "cambio.cli.search",
     "cambio.cli.dynamixel_emulator",
     "cambio.cli.keys",
     "cambio.cli.bag",
