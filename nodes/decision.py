@@ -104,7 +104,7 @@ class DecisionNode(Node):
                  Pub(topics.NAVIGATION_GOAL, m.NavigationGoal, when="in tour mode"))
     SUBSCRIBES = (Sub(topics.SCENE, m.Scene, Latest(1)), Sub(topics.GAZE_STATE, m.GazeState),
                   Sub(topics.FEATURES, m.Features, Latest(1)),
-                  Sub(topics.SALIENCY, m.Saliency, Latest(1)),
+                  Sub(topics.SALIENCY, m.Saliency, Latest(1), when="in modes saliency and search"),
                   Sub(topics.JOINT_STATES, m.JointState, Latest(1), when="in meeting mode"),
                   Sub(topics.BODY_ODOMETRY, m.BodyOdometry, Latest(1),
                       when="in meeting and tour modes"),
@@ -183,8 +183,9 @@ class DecisionNode(Node):
         self.attending = Attending(self.params)
         self._search_pending = self.params["mode"] == "search"
         self._no_choice_since: float | None = None
-        self.subscribe(topics.SALIENCY, m.Saliency, self.attending.on_saliency,
-                       queue=Latest(1))
+        self._saliency_sub = False
+        if self.params["mode"] in ATTENTION_MODES:
+            self._follow_saliency()
         self.subscribe(topics.SCENE, m.Scene, self.on_scene, queue=Latest(1))
         self.subscribe(topics.GAZE_STATE, m.GazeState, self.on_state, queue=KeepAll())
         self.subscribe(topics.FEATURES, m.Features, self.on_features, queue=Latest(1))
@@ -197,6 +198,8 @@ class DecisionNode(Node):
             self._start_meeting()
         elif name == "mode" and value == "tour":
             self._start_tour()
+        if name == "mode" and value in ATTENTION_MODES:
+            self._follow_saliency()
         if name in ("inhibition_radius_m", "inhibition_angle_deg", "inhibition_s"):
             self.attending.reconfigure()
         if name == "mode" and value != "search":
@@ -389,6 +392,13 @@ class DecisionNode(Node):
                 self.tour.on_scene(self.scene)
 
     # --- attention (modes saliency and search) -----------------------------------------------
+
+    def _follow_saliency(self) -> None:
+        """Subscribe the saliency maps (once; perception maps images only for a reader)."""
+        if not self._saliency_sub:
+            self._saliency_sub = True
+            self.subscribe(topics.SALIENCY, m.Saliency, self.attending.on_saliency,
+                           queue=Latest(1))
 
     def _attend(self, now: float) -> None:
         """Start a pending search, then send the next pixel request from the saliency map."""

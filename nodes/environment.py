@@ -202,8 +202,10 @@ class EnvironmentNode(Node):
                 self.render_eyes()
 
     def on_odometry(self, msg: m.BodyOdometry) -> None:
-        """The body's pose: the eyes move with it, rendered at once (at most ``max_rate_hz``)."""
-        if not self.body.take(msg, time.time(), self.log):
+        """The body's pose: the eyes move with it, rendered at once (at most ``max_rate_hz``);
+        a body standing where it stood changes nothing."""
+        before = self.body.latest
+        if not self.body.take(msg, time.time(), self.log) or self.body.latest == before:
             return
         self._dirty = True
         if time.monotonic() - self._last_eyes >= 0.9 / self.params["max_rate_hz"]:

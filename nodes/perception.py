@@ -28,7 +28,8 @@ Publishes:
   ``saliency_cameras`` (the left eye's by default), at most ``saliency_rate_hz`` times a
   second, of the latest image not mapped yet, with its strongest points and, for an eye, the
   features of the attention window at each (:mod:`cambio.vision.saliency`): what the decision
-  node's ``saliency`` and ``search`` modes look at, and the viewer shows.
+  node's ``saliency`` and ``search`` modes look at, and the viewer shows; computed only while
+  some node subscribes to it.
 - ``/perception/fovea`` (Fovea: 2×4×32×32 grey levels) and ``/perception/features``
   (Features: 102 values, the thesis' 96 grey-level statistics and the fixated spot's colour
   in each eye, layout in the message: :mod:`cambio.vision.features`; with how far the frames'
@@ -183,6 +184,9 @@ class PerceptionNode(Node):
         self._map_saliency(self.now())
 
     def _map_saliency(self, now: float) -> None:
+        if not self.has_subscribers(topics.SALIENCY):
+            self._unmapped.clear()  # mapped only for a reader (the attention modes, a viewer)
+            return
         rate = self.params["saliency_rate_hz"]
         for camera, msg in list(self._unmapped.items()):
             if rate <= 0.0 or now - self._mapped_at.get(camera, -math.inf) < 1.0 / rate:
