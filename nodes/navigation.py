@@ -41,11 +41,11 @@ import numpy as np
 from cambio import messages as m
 from cambio.messages import topics
 from cambio.navigation import (
-    BodyState,
     NavConfig,
     Navigator,
     SimBody,
     Tolerance,
+    WalkerState,
     WalkLimits,
     body_intersects,
     obstacles_in_depth,
@@ -226,7 +226,7 @@ class NavigationNode(Node):
             if self.pending is None:
                 self.publish(topics.NAVIGATION_STATE, self.nav.current(s))
 
-    def _publish_odometry(self, s: BodyState) -> None:
+    def _publish_odometry(self, s: WalkerState) -> None:
         vx, vy = s.world_velocity()
         self.publish(topics.BODY_ODOMETRY, m.BodyOdometry(x=s.x, y=s.y, yaw=s.yaw, vx=vx, vy=vy,
                                                           yaw_rate=s.w))

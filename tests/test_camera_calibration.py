@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import re
 
+import cv2
 import numpy as np
 import pytest
 import yaml
@@ -24,8 +25,6 @@ from cambio.kinematics import HeadDescription, eye_poses, optical_pose, rot_x, r
 from cambio.kinematics.head import EYE_R_OPTICAL
 from cambio.messages import CameraInfo
 from cambio.render import Renderer
-
-cv2 = pytest.importorskip("cv2")  # a dependency of cambio: present wherever it is installed
 
 W, H = 640, 480
 TRUE = {"fx": 560.0, "fy": 556.0, "cx": 322.5, "cy": 236.0}

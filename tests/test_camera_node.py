@@ -8,6 +8,7 @@ from __future__ import annotations
 import threading
 import time
 
+import cv2
 import numpy as np
 import pytest
 
@@ -17,8 +18,6 @@ from cambio.messages import topics
 from cambio.runtime import GraphClient
 from tests.support import footage
 from tests.support.graph import HandGraph
-
-cv2 = pytest.importorskip("cv2")  # a dependency of cambio: present wherever it is installed
 
 FPS, FRAMES = 10.0, 20
 """The files: 2 s each. Frame k is a flat grey of 10 + 10·k (left) and 15 + 10·k (right)."""

@@ -40,9 +40,10 @@ class WalkLimits:
 
 
 @dataclasses.dataclass
-class BodyState:
-    """The body's pose (m, rad; world frame) and forward speed v (m/s) and turn rate w
-    (rad/s)."""
+class WalkerState:
+    """The simulated walker's state as it walks: pose (m, rad; world frame), forward speed v
+    (m/s) and turn rate w (rad/s), in its own frame (what the odometry publishes, with the
+    velocity in the world frame, is :class:`cambio.kinematics.body.BodyState`)."""
 
     x: float = 0.0
     y: float = 0.0
@@ -83,12 +84,12 @@ class SimBody:
         x, y, yaw = (float(v) for v in start)
         if not all(math.isfinite(v) for v in (x, y, yaw)):
             raise ValueError(f"body start {list(start)} is not finite")
-        self.state = BodyState(x, y, wrap(yaw))
+        self.state = WalkerState(x, y, wrap(yaw))
         self.limits, self.radius = limits, radius
         self.obstacles = list(obstacles)
         self.bumped: str | None = None  # the object it stopped against, at the last step
 
-    def step(self, v_cmd: float, w_cmd: float, dt: float) -> BodyState:
+    def step(self, v_cmd: float, w_cmd: float, dt: float) -> WalkerState:
         """Advance ``dt`` seconds toward the commanded speeds (forward only: v >= 0)."""
         s, lim = self.state, self.limits
         v_want = min(max(float(v_cmd), 0.0), lim.max_speed) if math.isfinite(v_cmd) else 0.0
@@ -98,7 +99,7 @@ class SimBody:
         w = s.w + max(-lim.max_turn_accel * dt, min(lim.max_turn_accel * dt, w_want - s.w))
         if v == 0.0 and w == 0.0:  # standing: nothing to integrate or collide
             self.bumped = None
-            self.state = BodyState(s.x, s.y, s.yaw, 0.0, 0.0)
+            self.state = WalkerState(s.x, s.y, s.yaw, 0.0, 0.0)
             return self.state
         mid = s.yaw + 0.5 * w * dt  # midpoint heading: exact for a constant turn to 2nd order
         x, y = s.x + v * dt * math.cos(mid), s.y + v * dt * math.sin(mid)
@@ -107,7 +108,7 @@ class SimBody:
         if hit is not None and float(hit.distance(np.array([x, y]))) < \
                 float(hit.distance(s.position)):
             self.bumped = hit.name  # it would go into the object: it stops against it
-            self.state = BodyState(s.x, s.y, s.yaw, 0.0, 0.0)
+            self.state = WalkerState(s.x, s.y, s.yaw, 0.0, 0.0)
             return self.state
-        self.state = BodyState(x, y, wrap(s.yaw + w * dt), v, w)
+        self.state = WalkerState(x, y, wrap(s.yaw + w * dt), v, w)
         return self.state

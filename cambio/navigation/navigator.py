@@ -19,7 +19,7 @@ from cambio import messages as m
 from cambio.messages.navigation import GoalKind, NavigationPhase
 
 from .avoidance import Sight
-from .body import BodyState, WalkLimits, body_intersects, wrap
+from .body import WalkerState, WalkLimits, body_intersects, wrap
 from .follower import Follower, Tolerance
 from .footprint import VERTICAL_PLANE_MAX_NZ, Footprint, Point, footprint, footprints
 from .grid import DEFAULT_RESOLUTION_M, Bounds, OccupancyGrid, scene_bounds
@@ -103,7 +103,7 @@ class Navigator:
         self.has_map = True
         self.floor_z = floor_height(objects)
 
-    def observe(self, sight: Sight, id_names: dict[int, str], s: BodyState, now: float
+    def observe(self, sight: Sight, id_names: dict[int, str], s: WalkerState, now: float
                 ) -> list[m.NavigationState]:
         """Put what a depth image shows onto the working map; replan when it crosses the
         path. The states to publish."""
@@ -119,13 +119,13 @@ class Navigator:
             return []
         return self.replan(s, now, f"{', '.join(added)} in the way: planning around it")
 
-    def _path_free(self, f: Follower, s: BodyState) -> bool:
+    def _path_free(self, f: Follower, s: WalkerState) -> bool:
         legs = [s.position.tolist(), *f.path[f.leg + 1:].tolist()]
         return all(self.work.segment_free(a, b) for a, b in zip(legs, legs[1:], strict=False))
 
     # --- goals --------------------------------------------------------------------------
 
-    def set_goal(self, goal: m.NavigationGoal, s: BodyState, now: float
+    def set_goal(self, goal: m.NavigationGoal, s: WalkerState, now: float
                  ) -> list[m.NavigationState]:
         """Start walking to ``goal``; the states to publish (a goal in progress that this one
         replaces ends ``blocked``, preempted)."""
@@ -146,7 +146,7 @@ class Navigator:
                                                          f"{_xy(self.goal_point)}"))
         return out + self._start(s, now, target)
 
-    def _resolve(self, goal: m.NavigationGoal, s: BodyState
+    def _resolve(self, goal: m.NavigationGoal, s: WalkerState
                  ) -> tuple[tuple[float, float, float | None], str]:
         """(x, y, yaw or None) to walk to, or a reason why there is none."""
         if not self.has_map:
@@ -178,7 +178,7 @@ class Navigator:
                                       "overlap it")
         return (x, y, None if goal.yaw is None else wrap(float(goal.yaw))), ""
 
-    def _object_goal(self, goal: m.NavigationGoal, s: BodyState) -> tuple[tuple, str]:
+    def _object_goal(self, goal: m.NavigationGoal, s: WalkerState) -> tuple[tuple, str]:
         obj = self.objects.get(goal.object)
         if obj is None:
             return (0.0, 0.0, None), (f"no object named {goal.object!r} in the scene (it has: "
@@ -201,7 +201,7 @@ class Navigator:
                                   f"{d + OBJECT_DISTANCE_EXTRA_M:g} m from {goal.object!r} "
                                   "that a path reaches")
 
-    def _free_start(self, s: BodyState) -> tuple[float, float]:
+    def _free_start(self, s: WalkerState) -> tuple[float, float]:
         """Where the body's paths begin: where it stands or, within its clearance of
         something, the nearest free cell (as the planner does)."""
         cell = self.work.cell(s.x, s.y, clip=True)
@@ -210,20 +210,20 @@ class Navigator:
         escape = nearest_free(self.work, cell)
         return (s.x, s.y) if escape is None else tuple(self.work.center(*escape))
 
-    def _start(self, s: BodyState, now: float, target: tuple) -> list[m.NavigationState]:
+    def _start(self, s: WalkerState, now: float, target: tuple) -> list[m.NavigationState]:
         result = plan(self.work, s.position, target[:2])
         if not result.found:
             return [self._state(NavigationPhase.NO_PATH, result.reason)]
         return self._follow(result, target[2], s, now, "walking")
 
-    def _follow(self, result: Plan, yaw: float | None, s: BodyState, now: float, what: str
+    def _follow(self, result: Plan, yaw: float | None, s: WalkerState, now: float, what: str
                 ) -> list[m.NavigationState]:
         self.follower = Follower(result.path, yaw, self.config.limits, self.config.tolerance)
         self._progress = (math.inf, now)
         return [self._state(NavigationPhase.MOVING, f"{what}: {len(result.path) - 1} legs, "
                                                     f"{result.length:.2f} m", s)]
 
-    def replan(self, s: BodyState, now: float, why: str) -> list[m.NavigationState]:
+    def replan(self, s: WalkerState, now: float, why: str) -> list[m.NavigationState]:
         """Plan the goal in progress again from ``s`` on the working map (``why``: the
         planning state's reason); ``blocked`` when no way is left."""
         if self.follower is None or self.goal_point is None:
@@ -238,7 +238,7 @@ class Navigator:
 
     # --- walking ------------------------------------------------------------------------
 
-    def step(self, s: BodyState, now: float, bumped: str | None = None
+    def step(self, s: WalkerState, now: float, bumped: str | None = None
              ) -> tuple[float, float, list[m.NavigationState]]:
         """(v, w, states): the command for the body in state ``s`` at time ``now`` (s), and
         the states to publish. ``bumped``: the object the body stopped against, if any."""
@@ -273,11 +273,11 @@ class Navigator:
 
     # --- states -------------------------------------------------------------------------
 
-    def current(self, s: BodyState) -> m.NavigationState:
+    def current(self, s: WalkerState) -> m.NavigationState:
         """The state now (as published periodically while walking)."""
         return self._state(NavigationPhase(self.phase), self.reason, s, record=False)
 
-    def _state(self, phase: NavigationPhase, reason: str, s: BodyState | None = None,
+    def _state(self, phase: NavigationPhase, reason: str, s: WalkerState | None = None,
                record: bool = True) -> m.NavigationState:
         if record:
             self.phase, self.reason = phase.value, reason

@@ -11,14 +11,14 @@ from collections.abc import Callable
 import numpy as np
 
 from cambio import messages as m
-from cambio.navigation import BodyState, Navigator, SimBody
+from cambio.navigation import Navigator, SimBody, WalkerState
 
 DT = 0.01  # the navigation node's default period (100 Hz)
 
 
 @dataclasses.dataclass
 class Walk:
-    states: list[BodyState]
+    states: list[WalkerState]
     published: list[m.NavigationState]
 
     @property
@@ -31,7 +31,7 @@ class Walk:
 
 
 def walk(nav: Navigator, body: SimBody, goal: m.NavigationGoal, until_s: float = 40.0,
-         see: Callable[[BodyState, float], list[m.NavigationState]] | None = None,
+         see: Callable[[WalkerState, float], list[m.NavigationState]] | None = None,
          see_every_s: float = 0.1) -> Walk:
     """Send ``goal`` and step until a final state (or ``until_s``); ``see(state, t)`` is
     called every ``see_every_s`` (the body camera)."""
