@@ -16,7 +16,7 @@ import msgpack
 import pytest
 import zmq
 
-from cambio.runtime import GraphClient, security
+from cambio.runtime import GraphClient, security, transport
 from cambio.runtime.registry import Registry
 from tests.support.graph import REPO_ROOT, free_tcp_endpoint, launched
 
@@ -304,3 +304,34 @@ def test_keys_generate_works_while_cambio_keys_names_the_directory_to_create(tmp
     out = cambio("keys", "generate", str(target), env={security.KEYS_ENV: str(target)})
     assert out.returncode == 0, out.stderr
     assert security.load(target).serves_master
+
+
+@pytest.mark.parametrize("curve", [True, False], ids=["unlisted-key", "no-key"])
+def test_a_request_refused_before_it_is_sent_ends_within_its_time_limit(
+        monkeypatch, graph_keys: Path, intruder_keys: Path, curve: bool) -> None:
+    """The refusal can land between connect and send (a loaded machine); the REQ socket then
+    has no peer left, and the request must still end, naming the refusal, not block."""
+    monkeypatch.setenv(security.KEYS_ENV, str(graph_keys))
+    registry = Registry(free_tcp_endpoint())
+    registry.start()
+    connect = security.connect
+
+    def connect_then_wait_for_the_refusal(sock: zmq.Socket, endpoint: str, key) -> bool:
+        connected = connect(sock, endpoint, key)
+        time.sleep(REFUSAL_WAIT_S)
+        return connected
+
+    ctx = zmq.Context()
+    try:
+        master_key = security.keys().public
+        monkeypatch.setenv(security.KEYS_ENV, str(intruder_keys) if curve else "")
+        monkeypatch.setattr(security, "connect", connect_then_wait_for_the_refusal)
+        says = "allow-list" if curve else "requires CURVE keys"
+        began = time.monotonic()
+        with pytest.raises(security.HandshakeRefused, match=says):
+            transport.request(ctx, registry.endpoint, {"op": "list"}, timeout_s=1,
+                              server_key=master_key)
+        assert time.monotonic() - began < REFUSAL_WAIT_S + 1 + 2
+    finally:
+        ctx.destroy(linger=0)
+        registry.stop()

@@ -280,8 +280,15 @@ def request(ctx: zmq.Context, endpoint: str, payload: dict, timeout_s: float = 2
         key = server_key if server_key is not None else security.master_key()
         if not security.connect(sock, endpoint, key):
             raise security.HandshakeRefused(f"{endpoint} has no valid CURVE key to connect with")
-        sock.send(pack(payload))
-        if not sock.poll(int(timeout_s * 1000)):
+        # A REQ socket whose only peer refused the handshake has no pipe left, and a plain
+        # send would block for ever: the send shares the request's time limit.
+        timeout_ms = int(timeout_s * 1000)
+        sock.setsockopt(zmq.SNDTIMEO, timeout_ms)
+        try:
+            sock.send(pack(payload))
+        except zmq.Again:
+            timeout_ms = 0
+        if not sock.poll(timeout_ms):
             refused = security.handshake_failure(monitor, endpoint)
             if refused is not None:
                 raise refused

@@ -31,7 +31,12 @@ def _socket(ctx: zmq.Context, kind: int, pair: security.Keys | None, server: byt
 
 
 def _answered(sock: zmq.Socket, payload: dict) -> bool:
-    sock.send(msgpack.packb(payload))
+    # once the peer has refused the handshake a REQ socket has no pipe: a blocking send would hang
+    sock.setsockopt(zmq.SNDTIMEO, WAIT_MS)
+    try:
+        sock.send(msgpack.packb(payload))
+    except zmq.Again:
+        return False
     return bool(sock.poll(WAIT_MS))
 
 
