@@ -59,23 +59,45 @@ function send(command) {
   viewer.socket.send(JSON.stringify(command));
 }
 
+// A frame that arrives while its image is still decoding the previous one waits (only the
+// newest is kept) instead of replacing it: replacing cancels the pending load, and a busy page
+// that is always one frame behind would never finish drawing any.
+const pendingFrames = {};  // channel -> the newest PNG not yet handed to its image
+
 function onFrame(buffer) {
   const bytes = new Uint8Array(buffer);
   const n = bytes[0];
   const channel = String.fromCharCode(...bytes.subarray(1, 1 + n));
   const img = FRAME_IMAGES[channel] && $(FRAME_IMAGES[channel]);
   if (!img) return;
-  const url = URL.createObjectURL(new Blob([bytes.subarray(1 + n)], { type: "image/png" }));
+  const png = new Blob([bytes.subarray(1 + n)], { type: "image/png" });
+  if (img.dataset.loading === "1") pendingFrames[channel] = png;
+  else showFrame(img, channel, png);
+}
+
+function showFrame(img, channel, png) {
+  const url = URL.createObjectURL(png);
   const old = img.dataset.url;
-  img.onload = () => {
+  const done = (drawn) => {
     if (old) URL.revokeObjectURL(old);
-    // the camera's pixels; naturalWidth reads 0 while the next frame loads
-    img.dataset.width = img.naturalWidth;
-    img.dataset.height = img.naturalHeight;
-    viewer.frames[channel] = (viewer.frames[channel] || 0) + 1;
-    img.dataset.frames = viewer.frames[channel];
-    drawMarks(img);
+    img.dataset.loading = "0";
+    if (drawn) {
+      // the camera's pixels; naturalWidth reads 0 while the next frame loads
+      img.dataset.width = img.naturalWidth;
+      img.dataset.height = img.naturalHeight;
+      viewer.frames[channel] = (viewer.frames[channel] || 0) + 1;
+      img.dataset.frames = viewer.frames[channel];
+      drawMarks(img);
+    }
+    const next = pendingFrames[channel];
+    if (next) {
+      delete pendingFrames[channel];
+      showFrame(img, channel, next);
+    }
   };
+  img.onload = () => done(true);
+  img.onerror = () => done(false);
+  img.dataset.loading = "1";
   img.dataset.url = url;
   img.src = url;
 }
