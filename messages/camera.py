@@ -17,17 +17,23 @@ def _header() -> Header:
 
 
 class CameraPhase(str, enum.Enum):
-    """Values of :attr:`CameraState.phase`.
+    """Values of :attr:`CameraState.phase` (the one list; a change bumps
+    ``CameraState.VERSION``).
 
     ``starting``: the sources are open, no pair published yet; ``streaming``: pairs go out;
     ``waiting_joints``: frames arrive but no joint state covers their capture time, so no
-    pose can be given and nothing is published; ``fault``: a source stopped delivering
-    (unplugged, end of its file or folder, no frame for ``stall_s``): no frame goes out
-    after it, and ``reason`` says which source and why."""
+    pose can be given and nothing is published; ``reconnecting``: a live camera dropped out
+    (unplugged, no frame for ``stall_s``) and is being reopened: no frame goes out until
+    both cameras deliver again, and ``reason`` says which source, why, the attempts so far
+    and when the next one starts; ``fault``: a source stopped for good (the end of its file
+    or folder, frames of the wrong size, a live camera with reopening off): no frame goes
+    out after it, and ``reason`` says which source and why. Version 2 added
+    ``reconnecting``."""
 
     STARTING = "starting"
     STREAMING = "streaming"
     WAITING_JOINTS = "waiting_joints"
+    RECONNECTING = "reconnecting"
     FAULT = "fault"
 
     def __str__(self) -> str:
@@ -44,13 +50,15 @@ class CameraState(Message):
 
     ``pairs``: left/right pairs published so far; ``rate_hz``: pairs per second over the last
     second; ``dropped``: frames dropped so far (no partner within the pairing tolerance, no
-    joint state for their capture time, or the node's loop lagging behind the cameras);
+    joint state for their capture time, the node's loop lagging behind the cameras, or
+    frames of one camera while the other is reconnecting);
     ``pair_error_s``: the latest pair's capture-time difference |t_left − t_right|
     (and ``max_pair_error_s`` the largest so far); ``latency_s``: the configured delay between
     a frame's exposure and its arrival, subtracted from the arrival time to give the capture
     time at which the joint states are interpolated; ``sources``: the two sources as given."""
 
     SCHEMA = "cambio/CameraState"
+    VERSION = 2
     header: Header = field(default_factory=_header)
     phase: str = CameraPhase.STARTING.value
     reason: str = ""

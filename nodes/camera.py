@@ -16,24 +16,35 @@ Publishes:
   its file or folder after ``start_time``. Left and right are paired by capture time (within
   ``max_pair_error_s``); a pair waits up to ``joint_wait_s`` for the joint states to reach its
   capture time, and is dropped otherwise.
-- ``/camera/state`` (CameraState): ``starting``, ``streaming``, ``waiting_joints`` or
-  ``fault`` with the reason; pairs, rate, pairing error (latest and largest); on each change
-  and once a second. A source that stops (unplugged, end of file, no frame for ``stall_s``)
-  is a ``fault``, logged as an error: no frame is published after it (perception's age limit
-  on frames then refuses requests, so control is never driven from stale frames); the node
-  keeps running and reporting.
+- ``/camera/state`` (CameraState): ``starting``, ``streaming``, ``waiting_joints``,
+  ``reconnecting`` or ``fault`` with the reason; pairs, rate, pairing error (latest and
+  largest); on each change and once a second.
+
+A live source (a V4L2 device, a stream) that stops (unplugged, no frame for ``stall_s``) drops
+out: it is given up (a read that hangs is left to return by itself, its frames discarded) and
+reopened by a new thread, the first attempt ``reopen_s`` after the drop, each failed one
+doubling the wait up to ``reopen_max_s``. Meanwhile the node is ``reconnecting`` (the reason
+names the source, why it dropped, the attempts and the next one) and publishes no frame, from
+either camera; nothing captured before the drop is paired with what comes after it; once both
+cameras deliver again, pairs go out again (``streaming``). Each drop and each return is logged
+once. A recorded source's end, frames of the wrong size, or a live drop with ``reopen_s`` = 0
+are a ``fault``, logged as an error: no frame is published after it; the node keeps running
+and reporting. Perception's age limit on frames refuses requests while no frame comes, so
+control is never driven from stale frames.
 """
 
 from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 import queue
 import threading
 import time
 
 from cambio import messages as m
 from cambio.cameras.calibration import CalibrationError, load_calibration
+from cambio.cameras.reopen import MAX_REOPEN_S, Reopening
 from cambio.cameras.rig import Rig
 from cambio.cameras.sources import Source, SourceError, open_source
 from cambio.kinematics import EYES, HeadDescription
@@ -45,9 +56,38 @@ POLL_HZ = 100.0
 QUEUE_FRAMES = 6
 """Frames (both sources together) waiting for the loop at most; older ones are dropped."""
 STARTUP_GRACE_S = 5.0
-"""Time a live source has for its first frame, beyond ``stall_s`` (s)."""
+"""Time a live source has for its first frame, beyond ``stall_s``, when opened (s)."""
 STATE_HZ = 1.0
 """Rate of ``/camera/state`` between changes (Hz)."""
+MAX_STRANDED = 3
+"""Capture threads of one camera that may be left blocked in a read (or an open) after it
+dropped; beyond it, reopening waits for one of them to return."""
+
+
+@dataclasses.dataclass
+class _Feed:
+    """One camera's capture: its source spec, the thread reading it and that thread's
+    generation (frames and ends of another generation come from a source given up on, and
+    are discarded), and while it is down, its :class:`Reopening`."""
+
+    spec: str
+    live: bool
+    thread: threading.Thread | None = None
+    generation: int = 0
+    last_frame: float = 0.0
+    reopening: Reopening | None = None
+    stranded: list[threading.Thread] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class _End:
+    """A capture thread's source stopped: ``final`` (a recorded source's end, a frame of the
+    wrong size) or not (a live camera that may come back)."""
+
+    eye: str
+    generation: int
+    reason: str
+    final: bool
 
 
 class CameraNode(Node):
@@ -72,10 +112,15 @@ class CameraNode(Node):
               "its capture time (s)", min=0.0, max=5.0),
         Param("joint_span_s", float, 2.0, "joint states kept for interpolation (s)", min=0.1,
               max=60.0, live=False),
-        Param("stall_s", float, 1.0, "a live source without a frame this long is a fault (s)",
-              min=0.05),
+        Param("stall_s", float, 1.0, "a live source without a frame this long has dropped "
+              "out (s)", min=0.05, max=60.0),
+        Param("reopen_s", float, 0.5, "wait before the first reopening of a live source that "
+              "dropped out, doubled after each failed attempt (s); 0 = never: the drop is a "
+              "fault", min=0.0, max=MAX_REOPEN_S),
+        Param("reopen_max_s", float, 8.0, "longest wait between two reopening attempts (s)",
+              min=0.01, max=MAX_REOPEN_S),
         Param("folder_rate_hz", float, 30.0, "playback rate of an image folder (Hz)", min=0.1,
-              live=False),
+              max=1000.0, live=False),
         Param("start_time", float, 0.0, "graph time (s, Unix) at which recorded sources' "
               "frame 0 plays; 0 = when they are opened", min=0.0, live=False),
         Param("near", float, 0.05, "near clip plane in the published camera info (m)", min=1e-3),
@@ -90,16 +135,14 @@ class CameraNode(Node):
 
     def on_start(self) -> None:
         self._frames: queue.Queue = queue.Queue(maxsize=QUEUE_FRAMES)
+        self._ends: queue.Queue[_End] = queue.Queue()  # never dropped with the frames
         self._stop_event = threading.Event()
-        self._threads: list[threading.Thread] = []
-        self._sources: dict[str, Source] = {}
-        self._ended: dict[str, str] = {}
+        self._feeds: dict[str, _Feed] = {}
         self._lagged = 0  # frames dropped because the loop lagged (capture threads count)
         self._dropped_pairs = 0  # pairs the rig dropped (no joint state for them)
+        self._discarded = 0  # frames of the camera still up while the other one is down
         self._warned: set[str] = set()
         self._published: collections.deque[float] = collections.deque(maxlen=512)
-        # a live camera may take a few seconds to deliver its first frame
-        self._last_frame = {eye: time.time() + STARTUP_GRACE_S for eye in EYES}
         self._phase, self._reason, self._pairs = "starting", "", 0
         self._rig: Rig | None = None
         try:
@@ -127,19 +170,32 @@ class CameraNode(Node):
         if not p["near"] < p["far"]:
             raise ValueError(f"camera: parameters near and far need near < far, got "
                              f"{p['near']} and {p['far']} m")
+        self._check_reopen(p["reopen_s"], p["reopen_max_s"])
         self._rig = Rig(calibration, head, p["max_pair_error_s"], p["joint_wait_s"],
                         p["joint_span_s"], p["near"], p["far"])
-        for eye in EYES:
-            cam = calibration.camera(eye)
-            self._sources[eye] = open_source(p[eye], cam.width, cam.height, p["folder_rate_hz"])
+        sources: dict[str, Source] = {}
+        try:
+            for eye in EYES:
+                cam = calibration.camera(eye)
+                sources[eye] = open_source(p[eye], cam.width, cam.height, p["folder_rate_hz"])
+        except SourceError:
+            for source in sources.values():
+                source.release()
+            raise
         start = p["start_time"] or time.time()
-        for eye, source in self._sources.items():
-            thread = threading.Thread(target=self._capture, args=(eye, source, start),
-                                      name=f"capture-{eye}", daemon=True)
-            self._threads.append(thread)
-            thread.start()
+        # a live camera may take a few seconds to deliver its first frame
+        first = time.time() + STARTUP_GRACE_S
+        for eye, source in sources.items():
+            self._feeds[eye] = _Feed(p[eye], source.live, last_frame=first)
+            self._start_capture(eye, source, start)
         self.log.info("cameras: left %r, right %r, calibration %s (baseline %.4f m)",
                       p["left"], p["right"], p["calibration"], calibration.baseline)
+
+    @staticmethod
+    def _check_reopen(first_s: float, max_s: float) -> None:
+        if first_s and max_s < first_s:
+            raise ValueError(f"camera: parameter reopen_max_s ({max_s:g} s) must be at least "
+                             f"reopen_s ({first_s:g} s)")
 
     def on_param_changed(self, name: str, value: object) -> None:
         p, rig = self.params, self._rig
@@ -150,6 +206,8 @@ class CameraNode(Node):
                 raise ValueError(f"near and far need near < far, got {p['near']} and "
                                  f"{p['far']} m")
             rig.near, rig.far = p["near"], p["far"]
+        elif name in ("reopen_s", "reopen_max_s"):  # taken at the next drop
+            self._check_reopen(p["reopen_s"], p["reopen_max_s"])
         elif name == "max_pair_error_s":
             rig.pairer.max_error_s = p["max_pair_error_s"]
         elif name == "joint_wait_s":
@@ -157,14 +215,45 @@ class CameraNode(Node):
 
     # --- capture threads -------------------------------------------------------------------
 
-    def _capture(self, eye: str, source: Source, start: float) -> None:
-        """Read ``source`` until it ends or the node stops; frames (or the error) go to the
-        node's loop through a queue. Recorded frames are played at their position."""
-        while not self._stop_event.is_set():
+    def _start_capture(self, eye: str, source: Source | None, start: float) -> None:
+        """A new generation of ``eye``'s capture: a thread reading ``source`` (None: the
+        thread opens it, so that an open that takes long never holds up the loop)."""
+        feed = self._feeds[eye]
+        feed.generation += 1
+        feed.thread = threading.Thread(target=self._capture,
+                                       args=(eye, feed, feed.generation, source, start),
+                                       name=f"capture-{eye}-{feed.generation}", daemon=True)
+        feed.thread.start()
+
+    def _capture(self, eye: str, feed: _Feed, generation: int, source: Source | None,
+                 start: float) -> None:
+        """Read the source until it ends, the node stops or the loop gives this generation
+        up; frames (or the end) go to the node's loop through queues. Recorded frames are
+        played at their position. The thread closes its source when it returns (never
+        under a read that is still blocked)."""
+        try:
+            if source is None:
+                try:
+                    source = self._reopen(eye, feed.spec)
+                except Exception as exc:  # noqa: BLE001 - OpenCV may raise cv2.error too
+                    self._ends.put(_End(eye, generation, _why(exc), final=False))
+                    return
+            self._read(eye, generation, source, start, feed)
+        finally:
+            if source is not None:
+                source.release()
+
+    def _reopen(self, eye: str, spec: str) -> Source:
+        cam = self._open_rig().calibration.camera(eye)
+        return open_source(spec, cam.width, cam.height, self.params["folder_rate_hz"])
+
+    def _read(self, eye: str, generation: int, source: Source, start: float,
+              feed: _Feed) -> None:
+        while not self._stop_event.is_set() and feed.generation == generation:
             try:
                 frame = source.read()
-            except SourceError as exc:
-                self._ended[eye] = str(exc)  # read by the loop: never dropped with the frames
+            except Exception as exc:  # noqa: BLE001 - OpenCV may raise cv2.error too
+                self._ends.put(_End(eye, generation, _why(exc), final=not source.live))
                 return
             if frame.position_s is None:
                 stamp = time.time() - self.params["latency_s"]
@@ -173,12 +262,14 @@ class CameraNode(Node):
                 delay = stamp - time.time()
                 if delay > 0 and self._stop_event.wait(delay):
                     return
+            if feed.generation != generation:
+                return  # given up on while it read: a late frame is discarded
             problem = self._open_rig().size_problem(eye, frame.image)
             if problem:
-                self._ended[eye] = problem
+                self._ends.put(_End(eye, generation, problem, final=True))
                 return
             # undistorted here, in parallel with the other camera's thread and the loop
-            self._put((eye, stamp, self._open_rig().undistort[eye](frame.image)))
+            self._put((eye, generation, stamp, self._open_rig().undistort[eye](frame.image)))
 
     def _put(self, item: tuple) -> None:
         """Queue a frame for the loop; when the loop lags, the oldest frame queued is dropped
@@ -204,47 +295,120 @@ class CameraNode(Node):
 
     def poll(self) -> None:
         """Pair and publish the frames captured since the last call; a source that ended is
-        a fault once the frames it delivered before are out."""
-        ended = dict(self._ended)  # before draining: every frame put before the end is queued
-        frames = self._drain()
+        handled once the frames it delivered before are out: a fault, or a drop to reopen."""
+        ends = _take(self._ends)  # before draining: every frame put before an end is queued
+        frames = _take(self._frames)
         if self._phase == "fault":
             return
-        for eye, stamp, image in frames:
-            self._last_frame[eye] = time.time()
-            self._open_rig().add_frame(eye, stamp, image, undistorted=True)
-        out = self._open_rig().poll(time.time())
+        now, rig = time.time(), self._open_rig()
+        for eye, generation, stamp, image in frames:
+            feed = self._feeds[eye]
+            if generation != feed.generation:
+                continue  # from a source given up on
+            feed.last_frame = now
+            if feed.reopening is not None:
+                self._back(eye, now)
+            if self._down():
+                self._discarded += 1
+            else:
+                rig.add_frame(eye, stamp, image, undistorted=True)
+        out = rig.poll(now)
         self._dropped_pairs += len(out.problems)
         for left, right in out.pairs:
             self.publish(topics.image_topic("left"), left)
             self.publish(topics.image_topic("right"), right)
             self._pairs += 1
             self._published.append(time.time())
-        if ended:
-            self._fault(next(iter(ended.values())))
+        for end in ends:
+            if end.generation == self._feeds[end.eye].generation and self._phase != "fault":
+                self._ended(end, now)
+        if self._phase == "fault":
+            return
+        self._check_stall(now)
+        self._reopen_due(now)
+        if self._down():
+            self._set_phase("reconnecting", "; ".join(
+                f"source {f.spec!r} ({eye}): {f.reopening.describe(now)}"
+                for eye, f in self._feeds.items() if f.reopening is not None))
         elif out.pairs:
             self._set_phase("streaming", "")
         elif out.problems:
             self._set_phase("waiting_joints", out.problems[-1])
-        self._check_stall()
+        elif self._phase == "reconnecting":
+            self._set_phase("reconnecting", "both cameras deliver again; waiting for the "
+                            "first pair")
 
-    def _drain(self) -> list[tuple]:
-        frames = []
-        while True:
-            try:
-                frames.append(self._frames.get_nowait())
-            except queue.Empty:
-                return frames
+    def _down(self) -> bool:
+        return any(f.reopening is not None for f in self._feeds.values())
 
-    def _check_stall(self) -> None:
-        if self._phase == "fault":
-            return
+    def _ended(self, end: _End, now: float) -> None:
+        """The current source of ``end.eye`` stopped: a fault, a drop, or a failed attempt."""
+        feed = self._feeds[end.eye]
+        if end.final or not feed.live:
+            self._fault(end.reason)
+        elif feed.reopening is not None:
+            feed.reopening.failed(end.reason, now)
+        else:
+            self._drop(end.eye, end.reason, now)
+
+    def _check_stall(self, now: float) -> None:
         limit = self.params["stall_s"]
-        for eye, source in self._sources.items():
-            quiet = time.time() - self._last_frame[eye]
-            if source.live and quiet > limit:
-                self._fault(f"source {source.spec!r} ({eye}): no frame for {quiet:.2f} s "
-                            f"(limit stall_s = {limit:g} s)")
+        for eye, feed in self._feeds.items():
+            if not feed.live:
+                continue
+            r = feed.reopening
+            if r is None and (quiet := now - feed.last_frame) > limit:
+                self._drop(eye, f"source {feed.spec!r} ({eye}): no frame for {quiet:.2f} s "
+                           f"(limit stall_s = {limit:g} s)", now)
+            elif r is not None and r.started_at is not None \
+                    and now - r.started_at > limit + STARTUP_GRACE_S:
+                self._give_up(eye)
+                r.failed(f"no frame within {limit + STARTUP_GRACE_S:g} s", now)
+            if self._phase == "fault":
                 return
+
+    def _drop(self, eye: str, reason: str, now: float) -> None:
+        """A live source stopped: reopened later (or a fault with ``reopen_s`` = 0); nothing
+        captured before is paired with what comes after."""
+        first_s, max_s = self.params["reopen_s"], self.params["reopen_max_s"]
+        if not first_s:
+            self._fault(reason)
+            return
+        self._give_up(eye)
+        feed = self._feeds[eye]
+        feed.reopening = Reopening(_without_source(reason, feed.spec, eye), first_s, max_s, now)
+        self._dropped_pairs += self._open_rig().reset()
+        self.log.warning("camera %s dropped out: %s; reopening it in %g s, then backing off up "
+                         "to %g s; no frames are published until it is back",
+                         eye, reason, first_s, max_s)
+
+    def _give_up(self, eye: str) -> None:
+        """Stop using ``eye``'s capture thread: a new generation, so anything it still
+        delivers is discarded; it closes its own source if its read ever returns."""
+        feed = self._feeds[eye]
+        feed.generation += 1
+        if feed.thread is not None and feed.thread.is_alive():
+            feed.stranded.append(feed.thread)
+        feed.thread = None
+
+    def _reopen_due(self, now: float) -> None:
+        for eye, feed in self._feeds.items():
+            r = feed.reopening
+            if r is None or not r.due(now):
+                continue
+            feed.stranded = [t for t in feed.stranded if t.is_alive()]
+            if len(feed.stranded) >= MAX_STRANDED:
+                continue  # described as due (next attempt in 0.0 s) until one returns
+            r.start(now)
+            self._start_capture(eye, None, now)
+
+    def _back(self, eye: str, now: float) -> None:
+        feed = self._feeds[eye]
+        r = feed.reopening
+        if r is not None:
+            self.log.info("camera %s is back after %.1f s (attempt %d)", eye,
+                          now - r.dropped_at, r.attempts)
+        feed.reopening = None
 
     def _fault(self, reason: str) -> None:
         self.log.error("camera fault: %s; no frames are published from now on", reason)
@@ -263,7 +427,8 @@ class CameraNode(Node):
         rig = self._rig
         self.publish(topics.CAMERA_STATE, m.CameraState(
             phase=self._phase, reason=self._reason, pairs=self._pairs,
-            dropped=self._lagged + 2 * self._dropped_pairs + (rig.pairer.dropped if rig else 0),
+            dropped=self._lagged + self._discarded + 2 * self._dropped_pairs
+            + (rig.pairer.dropped if rig else 0),
             rate_hz=float(rate),
             pair_error_s=rig.pair_error_s if rig else 0.0,
             max_pair_error_s=rig.max_pair_error_s if rig else 0.0,
@@ -274,17 +439,39 @@ class CameraNode(Node):
         self._release()
 
     def _release(self) -> None:
-        """Stop the capture threads and close their sources. A source whose read is still
-        blocked (a hung device) is left to the process's exit: closing it under a blocked
-        read is not safe in every OpenCV backend."""
+        """Stop the capture threads; each closes its source as it returns. A thread whose read
+        is still blocked (a hung device) is left to the process's exit with its source:
+        closing a source under a blocked read is not safe in every OpenCV backend."""
         self._stop_event.set()
-        for eye, source in self._sources.items():
-            thread = next((t for t in self._threads if t.name == f"capture-{eye}"), None)
-            if thread is not None:
-                thread.join(timeout=1.0)
-            if thread is not None and thread.is_alive():
-                self.log.warning("camera %s: its source %r does not return from a read; "
-                                 "not closed", eye, source.spec)
-                continue
-            source.release()
-        self._sources = {}
+        deadline = time.monotonic() + 1.0
+        for eye, feed in self._feeds.items():
+            threads = [t for t in (feed.thread, *feed.stranded) if t is not None]
+            for thread in threads:
+                thread.join(timeout=max(0.0, deadline - time.monotonic()))
+            hung = sum(t.is_alive() for t in threads)
+            if hung:
+                self.log.warning("camera %s: %d capture thread(s) on %r do not return from a "
+                                 "read; their sources are not closed", eye, hung, feed.spec)
+        self._feeds = {}
+
+
+def _take(q: queue.Queue) -> list:
+    """Everything queued now."""
+    items = []
+    while True:
+        try:
+            items.append(q.get_nowait())
+        except queue.Empty:
+            return items
+
+
+def _why(exc: Exception) -> str:
+    return str(exc) if isinstance(exc, SourceError) else f"{type(exc).__name__}: {exc}"
+
+
+def _without_source(reason: str, spec: str, eye: str) -> str:
+    """``reason`` without its leading "source 'SPEC' (EYE): " (the state names it once)."""
+    for prefix in (f"source {spec!r} ({eye}): ", f"source {spec!r}: "):
+        if reason.startswith(prefix):
+            return reason[len(prefix):]
+    return reason

@@ -8,5 +8,6 @@
   left/right pairing by time.
 - :mod:`.rig`: the two together, pure: frames and joint states in, undistorted image pairs
   posed at their capture time out (what the camera node runs).
+- :mod:`.reopen`: when to reopen a live camera that dropped out (the backoff schedule).
 - :mod:`.boards`: checkerboard scenes for cambio's renderer (calibration tests, benchmarks).
 """

@@ -119,6 +119,15 @@ class Rig:
                                     f"{self.joint_wait_s:g} s ({problem})")
         return out
 
+    def reset(self) -> int:
+        """Drop every frame and pair not yet published (a camera dropped out: nothing from
+        before it may be paired with, or published after, what comes once it is back); the
+        joint states are kept. Returns the pairs dropped while waiting for joint states (the
+        pairer counts its own frames in ``pairer.dropped``)."""
+        self.pairer.reset()
+        waiting, self._waiting = len(self._waiting), []
+        return waiting
+
     def _ahead(self, stamp: float) -> bool:
         """Whether ``stamp`` lies beyond the newest joint state (or none came yet): joint
         states covering it may still arrive."""

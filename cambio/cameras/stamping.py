@@ -110,6 +110,15 @@ class Pairer(Generic[T]):
         self._last[eye] = frame.stamp
         self.queues[eye].append(frame)
 
+    def reset(self) -> None:
+        """Forget the frames waiting for a partner (counted in ``dropped``) and the frame
+        periods: what comes next is not paired with what came before (a camera reopened)."""
+        for eye, frames in self.queues.items():
+            self.dropped += len(frames)
+            frames.clear()
+            self._intervals[eye].clear()
+        self._last.clear()
+
     def period(self) -> float | None:
         """The shorter of the two sides' frame periods (s); None until both are known."""
         if not all(self._intervals.values()):
