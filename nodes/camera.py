@@ -379,7 +379,7 @@ class CameraNode(Node):
         feed.reopening = Reopening(_without_source(reason, feed.spec, eye), first_s, max_s, now)
         self._dropped_pairs += self._open_rig().reset()
         self.log.warning("camera %s dropped out: %s; reopening it in %g s, then backing off up "
-                         "to %g s; no frames are published until it is back",
+                         "to %g s; no frames are published until it delivers again",
                          eye, reason, first_s, max_s)
 
     def _give_up(self, eye: str) -> None:

@@ -1,7 +1,8 @@
 """The camera node in a graph: two video files played as the eyes' cameras, posed by the joint
 states the test publishes, perception answering a pixel request by disparity on them, and a
-file that ends: the fault on /camera/state and in the log, no frame after it, perception
-refusing requests on the stale frames, and the graph still running."""
+file that ends: the fault on /camera/state and in the log (reopening is for live cameras: the
+end of a recording is final), no frame after it, perception refusing requests on the stale
+frames, and the graph still running."""
 
 from __future__ import annotations
 
@@ -117,6 +118,7 @@ def test_perception_verges_by_disparity_on_the_cameras_frames(run):
 def test_a_file_that_ends_is_a_fault_and_the_graph_keeps_running(run):
     phases = [s.phase for s in run["state"]]
     assert "streaming" in phases and phases[-1] == "fault"
+    assert "reconnecting" not in phases  # reopening is on, but a recording's end is final
     first_fault = phases.index("fault")
     assert all(p == "fault" for p in phases[first_fault:])
     fault = run["state"][first_fault]
@@ -153,9 +155,11 @@ class _LiveCamera(Source):
         self.closed.set()
 
 
-def test_a_live_camera_that_stops_delivering_is_a_fault(tmp_path, monkeypatch):
-    """The node in this process, its cameras replaced by ones that stop after 10 frames: a
-    fault after ``stall_s``, naming the source, and the node goes on (state still sent)."""
+def test_a_live_camera_that_stops_delivering_is_a_fault_with_reopening_off(tmp_path,
+                                                                           monkeypatch):
+    """The node in this process, its cameras replaced by ones that stop after 10 frames, and
+    ``reopen_s`` = 0: a fault after ``stall_s``, naming the source, and the node goes on
+    (state still sent). (Reopening, on by default: tests/test_camera_reopen.py.)"""
     from cambio.nodes import camera as camera_node
     from cambio.runtime import Registry
     from cambio.scenario.graph import free_endpoint
@@ -167,7 +171,8 @@ def test_a_live_camera_that_stops_delivering_is_a_fault(tmp_path, monkeypatch):
     registry = Registry(master)
     registry.start()
     node = camera_node.CameraNode("camera", master=master, params={
-        "left": "0", "right": "1", "calibration": str(calibration), "stall_s": 0.3})
+        "left": "0", "right": "1", "calibration": str(calibration), "stall_s": 0.3,
+        "reopen_s": 0.0})
     states: list[m.CameraState] = []
     try:
         node.start()
@@ -190,6 +195,7 @@ def test_a_live_camera_that_stops_delivering_is_a_fault(tmp_path, monkeypatch):
                 node.spin_once(0.01)
                 c.spin_once(0.01)
             assert len(states) > count and states[-1].phase == "fault"
+            assert "reconnecting" not in [s.phase for s in states]
     finally:
         node.close()
         registry.stop()

@@ -5,6 +5,7 @@ of which is unplugged and plugged back in."""
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import threading
@@ -107,3 +108,345 @@ def test_frames_before_a_reset_are_never_paired_with_frames_after_it():
     pairer.add("left", Stamped(1.21, "L-after"))
     a, b = pairer.pop()
     assert (a.item, b.item) == ("L-after", "R-after")
+
+
+# --- the node, with cameras on a script ----------------------------------------------------
+
+LATE = 255
+"""The picture of the frame a hung read returns after its camera was given up on."""
+
+
+class _Camera(Source):
+    """A live camera delivering a flat ``value`` picture every 20 ms; after ``frames`` frames
+    its read hangs for ``hang_s``, then returns one late frame, then fails."""
+
+    def __init__(self, spec: str, value: int, frames: int | None = None, hang_s: float = 0.0):
+        super().__init__(spec, live=True, fps=50.0)
+        self.value, self.frames, self.hang_s = value, frames, hang_s
+        self.released = threading.Event()
+        self.read_returned = threading.Event()
+        self.hung_at: float | None = None
+
+    def read(self) -> Frame:
+        if self.frames is not None and self.frames <= 0:
+            if self.hung_at is not None:
+                raise SourceError(f"source {self.spec!r}: select() timeout")
+            self.hung_at = time.time()
+            time.sleep(self.hang_s)  # a hung driver: release() would not wake it
+            self.read_returned.set()
+            return Frame(np.full((footage.HEIGHT, footage.WIDTH, 3), LATE, np.uint8), None)
+        if self.frames is not None:
+            self.frames -= 1
+        time.sleep(0.02)
+        return Frame(np.full((footage.HEIGHT, footage.WIDTH, 3), self.value, np.uint8), None)
+
+    def release(self) -> None:
+        self.released.set()
+
+
+class _Head:
+    """The left camera hangs after 15 frames (for 1.2 s), its next two opens fail, the third
+    gives a new camera; the right one never stops."""
+
+    FAILED_OPENS = 2
+
+    def __init__(self) -> None:
+        self.opens: dict[str, list[float]] = {"0": [], "1": []}
+        self.cameras: dict[str, list[_Camera]] = {"0": [], "1": []}
+
+    def open(self, spec: str, *args: object) -> Source:
+        opens = self.opens[spec]
+        opens.append(time.time())
+        if spec == "0" and 1 < len(opens) <= 1 + self.FAILED_OPENS:
+            raise SourceError(f"source {spec!r}: OpenCV cannot open it (no such V4L2 device "
+                              "or busy)")
+        if spec == "0" and len(opens) == 1:
+            cam = _Camera(spec, 100, frames=15, hang_s=1.2)
+        else:
+            cam = _Camera(spec, 100 if spec == "1" else 120)
+        self.cameras[spec].append(cam)
+        return cam
+
+
+def test_a_hung_camera_is_given_up_reopened_with_backoff_and_its_late_frame_discarded(
+        tmp_path, monkeypatch, caplog):
+    """The node in this process: after ``stall_s`` without a frame the left camera is
+    ``reconnecting`` (not a fault), two failed opens later (0.1 s, then 0.2 s, then 0.25 s
+    apart: the backoff) a new camera streams; the hung read's late frame is never published,
+    and its source is closed only once that read returned. Logged once each way."""
+    from cambio.nodes import camera as camera_node
+    from cambio.runtime import Registry
+    from cambio.scenario.graph import free_endpoint
+
+    caplog.set_level(logging.INFO)
+    head = _Head()
+    monkeypatch.setattr(camera_node, "open_source", head.open)
+    calibration = tmp_path / "stereo.yaml"
+    footage.calibration().save(calibration)
+    master = free_endpoint()
+    registry = Registry(master)
+    registry.start()
+    node = camera_node.CameraNode("camera", master=master, params={
+        "left": "0", "right": "1", "calibration": str(calibration), "stall_s": 0.2,
+        "reopen_s": 0.1, "reopen_max_s": 0.25})
+    states: list[m.CameraState] = []
+    images: list[m.Image] = []
+    logs: list[m.Log] = []
+    try:
+        node.start()
+        with GraphClient(master=master) as c:
+            c.subscribe(topics.CAMERA_STATE, m.CameraState, states.append)
+            c.subscribe(topics.image_topic("left"), m.Image, images.append)
+            c.subscribe(topics.LOG, m.Log, logs.append)
+            first = head.cameras["0"][0]
+            deadline = time.monotonic() + 15.0
+            while time.monotonic() < deadline and not (first.released.is_set()
+                                                       and len(images) > 60):
+                c.publish(topics.JOINT_STATES, m.JointState(
+                    header=m.Header(stamp=time.time()), name=list(m.JOINT_NAMES),
+                    position=[0.0] * 5, velocity=[0.0] * 5))
+                node.spin_once(0.005)
+                c.spin_once(0.005)
+            # a few more polls: the late frame, had it been queued, would go out now
+            end = time.monotonic() + 0.2
+            while time.monotonic() < end:
+                node.spin_once(0.005)
+                c.spin_once(0.005)
+    finally:
+        node.close()
+        registry.stop()
+    phases = [s.phase for s in states]
+    assert "fault" not in phases
+    drop = phases.index("reconnecting")
+    assert "streaming" in phases[:drop] and "streaming" in phases[drop:]
+    down = [s for s in states if s.phase == "reconnecting"]
+    assert down[0].reason.startswith("source '0' (left): no frame for")
+    assert "limit stall_s = 0.2 s" in down[0].reason
+    # the attempts: the drop, then 0.1 s, 0.2 s after the first failure, 0.25 s (capped)
+    opens = head.opens["0"]
+    assert len(opens) == 2 + _Head.FAILED_OPENS
+    hung_at = first.hung_at
+    assert hung_at is not None
+    gaps = np.diff([hung_at + 0.2, *opens[1:]])
+    for gap, wait in zip(gaps, (0.1, 0.2, 0.25), strict=True):
+        assert wait - 0.015 <= gap <= wait + 0.3
+    # the hung source: not closed under its read, closed once the read returned
+    assert first.read_returned.is_set() and first.released.is_set()
+    assert all(cam.released.is_set() for cam in head.cameras["0"][1:])  # closed at shutdown
+    # no frame captured while the camera was down, none from the hung read
+    pictures = {int(img.image[0, 0, 0]) for img in images}
+    assert LATE not in pictures and pictures == {100, 120}
+    back = opens[-1]
+    assert not any(hung_at < img.header.stamp < back for img in images)
+    after = [img for img in images if img.header.stamp > back]
+    assert len(after) > 20 and all(int(img.image[0, 0, 0]) == 120 for img in after)
+    stamps = [img.header.stamp for img in images]
+    assert stamps == sorted(stamps)
+    # logged once each way, not at each attempt
+    drops = [r for r in logs if "dropped out" in r.text]
+    backs = [r for r in logs if "camera left is back" in r.text]
+    assert len(drops) == 1 and drops[0].level == "WARNING" and "camera left" in drops[0].text
+    assert len(backs) == 1 and "attempt 3" in backs[0].text
+    assert not any(r.level == "ERROR" for r in logs)
+
+
+def test_pairs_waiting_for_joint_states_are_dropped_by_a_reset():
+    """A pair captured before a drop and still waiting for its joint states is never
+    published after it."""
+    from cambio.cameras.rig import Rig
+
+    rig = Rig(footage.calibration(), joint_wait_s=5.0)
+    image = np.zeros((footage.HEIGHT, footage.WIDTH, 3), np.uint8)
+    rig.add_frame("left", 10.0, image)
+    rig.add_frame("right", 10.002, image)
+    assert rig.poll(10.01).pairs == []  # no joint state yet: it waits
+    assert rig.reset() == 1
+    for t in (9.9, 10.1):
+        assert rig.add_joints(m.JointState(header=m.Header(stamp=t), name=list(m.JOINT_NAMES),
+                                           position=[0.0] * 5, velocity=[0.0] * 5)) is None
+    assert rig.poll(10.1).pairs == []
+    rig.add_frame("left", 10.05, image)
+    rig.add_frame("right", 10.051, image)
+    assert [p[0].header.stamp for p in rig.poll(10.1).pairs] == [10.05]
+
+
+# --- a real node process, a camera unplugged and plugged back in ---------------------------
+
+RATE_HZ = 20.0
+TRAJECTORY_S = 10.0
+"""The joint trajectory's duration (footage.trajectory's sweep); the run is shorter."""
+
+
+class _PipeCamera:
+    """A live camera on a named pipe: a YUV4MPEG2 stream (grey, the footage's size) written
+    frame by frame at :data:`RATE_HZ` on a shared clock, as a capture device delivers;
+    :meth:`unplug` ends the stream (the reader sees its end), :meth:`plug` starts a new one
+    once a reader opens the pipe again. ``connected``: when each stream's reader was there."""
+
+    def __init__(self, path: Path, value: int):
+        os.mkfifo(path)
+        self.path, self.value = path, value
+        self.connected: list[float] = []
+        self._plugged, self._stop = threading.Event(), threading.Event()
+        self._plugged.set()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def unplug(self) -> float:
+        """Pull the cable; the time it was out (s)."""
+        self._plugged.clear()
+        self._unplugged = threading.Event()
+        self._unplugged.wait(2.0)
+        return time.time()
+
+    def plug(self) -> None:
+        self._plugged.set()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._plugged.set()
+        self._thread.join(5.0)
+
+    def _run(self) -> None:
+        header = f"YUV4MPEG2 W{footage.WIDTH} H{footage.HEIGHT} F{int(RATE_HZ)}:1 Ip A1:1 Cmono\n"
+        picture = b"FRAME\n" + bytes([self.value]) * (footage.WIDTH * footage.HEIGHT)
+        while not self._stop.is_set():
+            self._plugged.wait()
+            fd = self._connect()
+            if fd is None:
+                return
+            try:
+                os.write(fd, header.encode())
+                while self._plugged.is_set() and not self._stop.is_set():
+                    next_at = (math.floor(time.time() * RATE_HZ) + 1) / RATE_HZ
+                    time.sleep(max(0.0, next_at - time.time()))
+                    os.write(fd, picture)
+            except BrokenPipeError:
+                pass  # the reader went away (the node stopped, or gave this stream up)
+            finally:
+                os.close(fd)
+                if not self._plugged.is_set():
+                    self._unplugged.set()
+
+    def _connect(self) -> int | None:
+        """Open the pipe for writing once a reader has it open (None when stopped)."""
+        while not self._stop.is_set():
+            try:
+                fd = os.open(self.path, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:  # ENXIO: no reader yet
+                time.sleep(0.01)
+                continue
+            os.set_blocking(fd, True)
+            self.connected.append(time.time())
+            return fd
+        return None
+
+
+def _joints(t: float, start: float) -> m.JointState:
+    q = footage.trajectory(t - start, TRAJECTORY_S)
+    return m.JointState(header=m.Header(stamp=t), name=list(m.JOINT_NAMES),
+                        position=[float(x) for x in q], velocity=[0.0] * 5)
+
+
+@pytest.fixture(scope="module")
+def replugged(tmp_path_factory):
+    """A camera node process reading two pipe cameras, the test publishing joint states
+    along the footage trajectory: streaming for 1 s, the left camera unplugged for 1 s, then
+    streaming again for 1.5 s."""
+    folder = tmp_path_factory.mktemp("replug")
+    calibration = folder / "stereo.yaml"
+    footage.calibration().save(calibration)
+    cameras = {"left": _PipeCamera(folder / "left.y4m", 90),
+               "right": _PipeCamera(folder / "right.y4m", 150)}
+    graph = HandGraph()
+    got: dict = {"left": [], "right": [], "state": [], "log": []}
+    start = time.time()
+    camera = graph.run("camera", "camera", f"left:={cameras['left'].path}",
+                       f"right:={cameras['right'].path}", f"calibration:={calibration}",
+                       "stall_s:=0.5", "reopen_s:=0.2", "reopen_max_s:=1.0")
+    try:
+        with GraphClient(master=graph.master) as c:
+            for eye in ("left", "right"):
+                c.subscribe(topics.image_topic(eye), m.Image,
+                            lambda img, eye=eye: got[eye].append((time.time(), img)))
+            c.subscribe(topics.CAMERA_STATE, m.CameraState,
+                        lambda s: got["state"].append((time.time(), s)))
+            c.subscribe(topics.LOG, m.Log, got["log"].append)
+            next_joint = time.time()
+            script = [(lambda: _streaming(got, 0), 1.0, None),
+                      (lambda: True, 0.0, lambda: got.update(unplugged=cameras["left"].unplug())),
+                      (lambda: True, 1.0, cameras["left"].plug),
+                      (lambda: _streaming(got, 1), 1.5, None)]
+            deadline = time.time() + 30.0
+            for ready, hold_s, then in script:
+                phase_end = None
+                while (now := time.time()) < deadline:
+                    if now >= next_joint:
+                        c.publish(topics.JOINT_STATES, _joints(now, start))
+                        next_joint = max(next_joint + 0.01, now - 0.05)
+                    if phase_end is None and ready():
+                        phase_end = now + hold_s
+                    if phase_end is not None and now >= phase_end:
+                        break
+                    c.spin_once(0.002)
+                if then is not None:
+                    then()
+            got["alive"] = camera.poll() is None
+    finally:
+        graph.close()
+        for cam in cameras.values():
+            cam.stop()
+    got["start"], got["plugged"] = start, cameras["left"].connected
+    return got
+
+
+def _streaming(got: dict, index: int) -> bool:
+    """Whether the node went to ``streaming`` ``index + 1`` times."""
+    phases = [s.phase for _, s in got["state"]]
+    runs = [p for k, p in enumerate(phases) if p == "streaming" and (k == 0 or
+                                                                       phases[k - 1] != p)]
+    return len(runs) > index
+
+
+@pytest.mark.processes
+def test_an_unplugged_camera_reconnects_and_streams_again(replugged):
+    got = replugged
+    assert got["alive"]
+    phases = [s.phase for _, s in got["state"]]
+    assert "fault" not in phases
+    changes = [p for k, p in enumerate(phases) if k == 0 or phases[k - 1] != p]
+    assert changes[-3:] == ["streaming", "reconnecting", "streaming"], changes
+    down = [s for _, s in got["state"] if s.phase == "reconnecting"]
+    path = got["plugged"] and str(got["state"][0][1].sources[0])
+    assert down[0].reason.startswith(f"source {path!r} (left): no frame (unplugged or stopped)")
+    assert any("attempt 1" in s.reason for s in down)
+    # a new stream on the pipe: the node's attempt opened it again
+    unplugged = got["unplugged"]
+    assert len(got["plugged"]) == 2 and got["plugged"][1] > unplugged
+    plugged = got["plugged"][1]
+    # nothing published while the camera was out: no frame captured then, none received
+    # from shortly after the node said so until the camera was back
+    first_down = next(t for t, s in got["state"] if s.phase == "reconnecting")
+    for eye in ("left", "right"):
+        stamps = [img.header.stamp for _, img in got[eye]]
+        assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+        assert not any(unplugged + 0.03 < t < plugged for t in stamps), eye
+        assert not any(first_down + 0.1 < at < plugged for at, _ in got[eye]), eye
+    # streaming again with fresh capture times, paired, posed by the joints at those times
+    lefts, rights = [img for _, img in got["left"]], [img for _, img in got["right"]]
+    assert len(lefts) == len(rights)
+    fresh = [img for img in lefts if img.header.stamp > plugged]
+    assert len(fresh) >= 0.5 * RATE_HZ  # 1.5 s at 20 Hz, some lost to a busy machine
+    for left, right in zip(lefts, rights, strict=True):
+        assert abs(left.header.stamp - right.header.stamp) <= 0.02
+        for img in (left, right):
+            truth = footage.optical(footage.trajectory(img.header.stamp - got["start"],
+                                                       TRAJECTORY_S))
+            np.testing.assert_allclose(img.camera.pose_matrix(), truth[img.camera.name],
+                                       atol=1e-4)
+    # logged once each way
+    drops = [r for r in got["log"] if "camera left dropped out" in r.text]
+    backs = [r for r in got["log"] if "camera left is back" in r.text]
+    assert len(drops) == 1 and drops[0].level == "WARNING"
+    assert len(backs) == 1 and backs[0].level == "INFO"
+    assert not any(r.level == "ERROR" for r in got["log"])
