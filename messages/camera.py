@@ -46,7 +46,8 @@ CAMERA_PHASES = tuple(p.value for p in CameraPhase)
 @register
 @dataclass(kw_only=True)
 class CameraState(Message):
-    """The stereo cameras' state, sent on each change and once a second.
+    """The stereo cameras' state, sent on each change of phase, at each failed attempt to
+    reopen a camera and once a second.
 
     ``pairs``: left/right pairs published so far; ``rate_hz``: pairs per second over the last
     second; ``dropped``: frames dropped so far (no partner within the pairing tolerance, no

@@ -18,7 +18,7 @@ Publishes:
   capture time, and is dropped otherwise.
 - ``/camera/state`` (CameraState): ``starting``, ``streaming``, ``waiting_joints``,
   ``reconnecting`` or ``fault`` with the reason; pairs, rate, pairing error (latest and
-  largest); on each change and once a second.
+  largest); on each change of phase, at each failed reopening attempt and once a second.
 
 A live source (a V4L2 device, a stream) that stops (unplugged, no frame for ``stall_s``) drops
 out: it is given up (a read that hangs is left to return by itself, its frames discarded) and
@@ -141,6 +141,7 @@ class CameraNode(Node):
         self._lagged = 0  # frames dropped because the loop lagged (capture threads count)
         self._dropped_pairs = 0  # pairs the rig dropped (no joint state for them)
         self._discarded = 0  # frames of the camera still up while the other one is down
+        self._attempt_failed = False  # since the state was last set
         self._warned: set[str] = set()
         self._published: collections.deque[float] = collections.deque(maxlen=512)
         self._phase, self._reason, self._pairs = "starting", "", 0
@@ -326,10 +327,12 @@ class CameraNode(Node):
             return
         self._check_stall(now)
         self._reopen_due(now)
-        if self._down():
+        if self._down():  # sent at each failed attempt too (not logged: the state says it)
             self._set_phase("reconnecting", "; ".join(
                 f"source {f.spec!r} ({eye}): {f.reopening.describe(now)}"
-                for eye, f in self._feeds.items() if f.reopening is not None))
+                for eye, f in self._feeds.items() if f.reopening is not None),
+                send=self._attempt_failed)
+            self._attempt_failed = False
         elif out.pairs:
             self._set_phase("streaming", "")
         elif out.problems:
@@ -347,7 +350,8 @@ class CameraNode(Node):
         if end.final or not feed.live:
             self._fault(end.reason)
         elif feed.reopening is not None:
-            feed.reopening.failed(end.reason, now)
+            feed.reopening.failed(_without_source(end.reason, feed.spec, end.eye), now)
+            self._attempt_failed = True
         else:
             self._drop(end.eye, end.reason, now)
 
@@ -364,6 +368,7 @@ class CameraNode(Node):
                     and now - r.started_at > limit + STARTUP_GRACE_S:
                 self._give_up(eye)
                 r.failed(f"no frame within {limit + STARTUP_GRACE_S:g} s", now)
+                self._attempt_failed = True
             if self._phase == "fault":
                 return
 
@@ -414,11 +419,13 @@ class CameraNode(Node):
         self.log.error("camera fault: %s; no frames are published from now on", reason)
         self._set_phase("fault", reason)
 
-    def _set_phase(self, phase: str, reason: str) -> None:
+    def _set_phase(self, phase: str, reason: str, send: bool = False) -> None:
+        """The new phase and reason; the state is sent when the phase changed (or ``send``),
+        otherwise with the next one a second."""
         if (phase, reason) != (self._phase, self._reason):
             changed = phase != self._phase
             self._phase, self._reason = phase, reason
-            if changed:
+            if changed or send:
                 self.publish_state()
 
     def publish_state(self) -> None:

@@ -218,6 +218,10 @@ def test_a_hung_camera_is_given_up_reopened_with_backoff_and_its_late_frame_disc
     phases = [s.phase for s in states]
     assert "fault" not in phases
     drop = phases.index("reconnecting")
+    # the state is sent at each failed attempt (so none goes unreported)
+    for k in range(1, 1 + _Head.FAILED_OPENS):
+        assert any(f"attempt {k} failed (OpenCV cannot open it (no such V4L2 device or busy)"
+                   f"), next attempt in" in s.reason for s in states), k
     assert "streaming" in phases[:drop] and "streaming" in phases[drop:]
     down = [s for s in states if s.phase == "reconnecting"]
     assert down[0].reason.startswith("source '0' (left): no frame for")
@@ -268,6 +272,68 @@ def test_pairs_waiting_for_joint_states_are_dropped_by_a_reset():
     rig.add_frame("left", 10.05, image)
     rig.add_frame("right", 10.051, image)
     assert [p[0].header.stamp for p in rig.poll(10.1).pairs] == [10.05]
+
+
+@pytest.mark.parametrize(("name", "value"), [
+    ("reopen_s", -0.1), ("reopen_s", math.nan), ("reopen_s", math.inf), ("reopen_s", 1e300),
+    ("reopen_s", 601.0), ("reopen_max_s", 0.0), ("reopen_max_s", -math.inf),
+    ("reopen_max_s", 1e300), ("stall_s", 1e300), ("stall_s", math.nan), ("reopen_s", "soon"),
+])
+def test_bad_reopening_parameters_are_refused_naming_them(name, value):
+    from cambio.nodes.camera import CameraNode
+    from cambio.runtime.params import ParamError
+
+    with pytest.raises(ParamError, match=f"parameter {name!r}"):
+        CameraNode("camera", master="tcp://127.0.0.1:1", params={name: value})
+
+
+def test_a_longest_wait_shorter_than_the_first_is_refused_at_start_and_live(tmp_path, caplog):
+    from cambio.nodes.camera import CameraNode
+    from cambio.runtime import Registry
+    from cambio.scenario.graph import free_endpoint
+
+    calibration = tmp_path / "stereo.yaml"
+    footage.calibration().save(calibration)
+    master = free_endpoint()
+    registry = Registry(master)
+    registry.start()
+    head = _Head()
+    try:
+        node = CameraNode("camera", master=master, params={
+            "calibration": str(calibration), "reopen_s": 5.0, "reopen_max_s": 1.0})
+        try:
+            node.start()
+            assert node.exit_code == 2
+            assert any("parameter reopen_max_s (1 s) must be at least reopen_s (5 s)"
+                       in r.getMessage() for r in caplog.records)
+        finally:
+            node.close()
+        from cambio.nodes import camera as camera_node
+
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(camera_node, "open_source", head.open)
+            node = CameraNode("camera", master=master, params={
+                "left": "1", "right": "1", "calibration": str(calibration)})
+            try:
+                node.start()
+                assert node.exit_code is None or node.exit_code == 0
+                for name, value, refused in (
+                        ("reopen_s", 9.0, "must be at least reopen_s (9 s)"),
+                        ("reopen_max_s", 0.2, "reopen_max_s (0.2 s) must be at least"),
+                        ("reopen_s", 0.0, ""), ("reopen_max_s", 0.2, ""),  # off: any cap
+                        ("reopen_s", 0.2, ""),
+                        ("reopen_s", 0.3, "reopen_max_s (0.2 s) must be at least reopen_s")):
+                    old = node.params[name]
+                    reply = node._handle_control({"op": "set_param", "name": name,
+                                                  "value": value})
+                    if refused:
+                        assert refused in reply["error"] and node.params[name] == old
+                    else:
+                        assert reply == {"value": value} and node.params[name] == value
+            finally:
+                node.close()
+    finally:
+        registry.stop()
 
 
 # --- a real node process, a camera unplugged and plugged back in ---------------------------
