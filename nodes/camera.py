@@ -307,8 +307,10 @@ class CameraNode(Node):
             if generation != feed.generation:
                 continue  # from a source given up on
             feed.last_frame = now
-            if feed.reopening is not None:
-                self._back(eye, now)
+            if feed.reopening is not None:  # the first frame of a reopened source
+                self.log.info("camera %s is back after %.1f s (attempt %d)", eye,
+                              now - feed.reopening.dropped_at, feed.reopening.attempts)
+                feed.reopening = None
             if self._down():
                 self._discarded += 1
             else:
@@ -329,8 +331,7 @@ class CameraNode(Node):
         self._reopen_due(now)
         if self._down():  # sent at each failed attempt too (not logged: the state says it)
             self._set_phase("reconnecting", "; ".join(
-                f"source {f.spec!r} ({eye}): {f.reopening.describe(now)}"
-                for eye, f in self._feeds.items() if f.reopening is not None),
+                self._down_reason(eye, now) for eye in EYES if self._feeds[eye].reopening),
                 send=self._attempt_failed)
             self._attempt_failed = False
         elif out.pairs:
@@ -343,6 +344,15 @@ class CameraNode(Node):
 
     def _down(self) -> bool:
         return any(f.reopening is not None for f in self._feeds.values())
+
+    def _down_reason(self, eye: str, now: float) -> str:
+        feed = self._feeds[eye]
+        reason = f"source {feed.spec!r} ({eye}): "
+        reason += feed.reopening.describe(now) if feed.reopening else "down"
+        if len(feed.stranded) >= MAX_STRANDED:
+            reason += (f", waiting for one of its {len(feed.stranded)} capture threads blocked "
+                       f"in the driver to return")
+        return reason
 
     def _ended(self, end: _End, now: float) -> None:
         """The current source of ``end.eye`` stopped: a fault, a drop, or a failed attempt."""
@@ -403,17 +413,9 @@ class CameraNode(Node):
                 continue
             feed.stranded = [t for t in feed.stranded if t.is_alive()]
             if len(feed.stranded) >= MAX_STRANDED:
-                continue  # described as due (next attempt in 0.0 s) until one returns
+                continue  # the reason says so (_down_reason)
             r.start(now)
             self._start_capture(eye, None, now)
-
-    def _back(self, eye: str, now: float) -> None:
-        feed = self._feeds[eye]
-        r = feed.reopening
-        if r is not None:
-            self.log.info("camera %s is back after %.1f s (attempt %d)", eye,
-                          now - r.dropped_at, r.attempts)
-        feed.reopening = None
 
     def _fault(self, reason: str) -> None:
         self.log.error("camera fault: %s; no frames are published from now on", reason)

@@ -274,6 +274,69 @@ def test_pairs_waiting_for_joint_states_are_dropped_by_a_reset():
     assert [p[0].header.stamp for p in rig.poll(10.1).pairs] == [10.05]
 
 
+class _Stuck(Source):
+    """A live camera whose reads hang (in the driver) until ``unstick`` is set."""
+
+    def __init__(self, spec: str):
+        super().__init__(spec, live=True, fps=30.0)
+        self.unstick = threading.Event()
+
+    def read(self) -> Frame:
+        self.unstick.wait()
+        raise SourceError(f"source {self.spec!r}: select() timeout")
+
+    def release(self) -> None:
+        pass
+
+
+def test_threads_left_in_hung_reads_are_bounded(tmp_path, monkeypatch):
+    """Cameras whose every read hangs: each attempt is given up after ``stall_s`` (its thread
+    left in the read), but no more than MAX_STRANDED threads are left so; the next attempt
+    waits (and says so) until one returns."""
+    from cambio.nodes import camera as camera_node
+    from cambio.runtime import Registry
+    from cambio.scenario.graph import free_endpoint
+
+    opened: list[_Stuck] = []
+
+    def stuck(spec: str, *args: object) -> Source:
+        opened.append(_Stuck(spec))
+        return opened[-1]
+
+    monkeypatch.setattr(camera_node, "open_source", stuck)
+    monkeypatch.setattr(camera_node, "STARTUP_GRACE_S", 0.0)
+    calibration = tmp_path / "stereo.yaml"
+    footage.calibration().save(calibration)
+    master = free_endpoint()
+    registry = Registry(master)
+    registry.start()
+    node = camera_node.CameraNode("camera", master=master, params={
+        "left": "0", "right": "1", "calibration": str(calibration), "stall_s": 0.05,
+        "reopen_s": 0.01, "reopen_max_s": 0.02})
+
+    def spin(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            node.spin_once(0.005)
+
+    try:
+        node.start()
+        spin(0.8)  # many times the 0.07 s an attempt takes to be given up
+        left = [src for src in opened if src.spec == "0"]
+        assert len(left) == camera_node.MAX_STRANDED  # the first open, then the attempts
+        assert "waiting for one of its 3 capture threads blocked in the driver to return" \
+            in node._reason
+        left[0].unstick.set()  # one hung read returns: its thread goes, a new attempt starts
+        spin(0.3)
+        assert len([src for src in opened if src.spec == "0"]) == camera_node.MAX_STRANDED + 1
+        assert node._phase == "reconnecting"
+    finally:
+        for src in opened:
+            src.unstick.set()
+        node.close()
+        registry.stop()
+
+
 @pytest.mark.parametrize(("name", "value"), [
     ("reopen_s", -0.1), ("reopen_s", math.nan), ("reopen_s", math.inf), ("reopen_s", 1e300),
     ("reopen_s", 601.0), ("reopen_max_s", 0.0), ("reopen_max_s", -math.inf),
@@ -500,16 +563,17 @@ def test_an_unplugged_camera_reconnects_and_streams_again(replugged):
         assert not any(first_down + 0.1 < at < plugged for at, _ in got[eye]), eye
     # streaming again with fresh capture times, paired, posed by the joints at those times
     lefts, rights = [img for _, img in got["left"]], [img for _, img in got["right"]]
-    assert len(lefts) == len(rights)
     fresh = [img for img in lefts if img.header.stamp > plugged]
     assert len(fresh) >= 0.5 * RATE_HZ  # 1.5 s at 20 Hz, some lost to a busy machine
-    for left, right in zip(lefts, rights, strict=True):
-        assert abs(left.header.stamp - right.header.stamp) <= 0.02
-        for img in (left, right):
-            truth = footage.optical(footage.trajectory(img.header.stamp - got["start"],
-                                                       TRAJECTORY_S))
-            np.testing.assert_allclose(img.camera.pose_matrix(), truth[img.camera.name],
-                                       atol=1e-4)
+    for these, others in ((lefts, rights), (rights, lefts)):
+        # one of the first may be lost to a subscriber still connecting
+        partners = [min(abs(a.header.stamp - b.header.stamp) for b in others) for a in these]
+        assert sum(p > 0.02 for p in partners[1:]) == 0 and len(these) >= len(others) - 1
+    for img in lefts + rights:
+        truth = footage.optical(footage.trajectory(img.header.stamp - got["start"],
+                                                   TRAJECTORY_S))
+        np.testing.assert_allclose(img.camera.pose_matrix(), truth[img.camera.name],
+                                   atol=1e-4)
     # logged once each way
     drops = [r for r in got["log"] if "camera left dropped out" in r.text]
     backs = [r for r in got["log"] if "camera left is back" in r.text]
