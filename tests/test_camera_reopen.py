@@ -417,15 +417,16 @@ class _PipeCamera:
         self.path, self.value = path, value
         self.connected: list[float] = []
         self._plugged, self._stop = threading.Event(), threading.Event()
+        self._unplugged = threading.Event()  # set by the writer once the stream is closed
         self._plugged.set()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
 
     def unplug(self) -> float:
         """Pull the cable; the time it was out (s)."""
+        self._unplugged.clear()
         self._plugged.clear()
-        self._unplugged = threading.Event()
-        self._unplugged.wait(2.0)
+        assert self._unplugged.wait(2.0), "the stream did not end"
         return time.time()
 
     def plug(self) -> None:
