@@ -150,7 +150,7 @@ class OccupancyGrid:
         n = max(2, math.ceil(np.linalg.norm(b - a) / (self.resolution / 4.0)) + 1)
         pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
         ij = self._cells(pts)
-        return not bool(self.blocked[ij[:, 0], ij[:, 1]].any())
+        return not bool((self.owner[ij[:, 0], ij[:, 1]] >= 0).any())
 
     def reachable(self, x: float, y: float) -> np.ndarray:
         """The free cells connected (4-neighbours) to the cell of (x, y): a bool mask (all

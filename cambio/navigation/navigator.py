@@ -5,13 +5,25 @@ radius and a clearance), plans a path to each goal (A* and smoothing), follows i
 walking limits, and adds to a working copy of the map whatever the body camera shows in the
 way (:meth:`Navigator.observe`); when that crosses the path it replans, and when no way is
 left it stops ``blocked``. Pure: time comes in with each call.
+
+Plans run on an executor (``submit(fn, *args) -> Future``): :class:`Immediate` (the default)
+runs each at once, as on a simulated clock; a node passes a worker thread so that its period
+keeps running while a long plan is searched. Each plan carries the generation it was asked
+for; a newer goal, a stop, a replan or an abandoned walk starts a new generation, and a result
+of an older one is discarded (its search is told to give up). While a plan is running the
+body stands (a new goal: it slows to a stop within its limits) or, replanning while walking,
+keeps following its old path only as long as the stretch it needs to stop in is free on the
+working map, and brakes otherwise.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -29,6 +41,41 @@ SEEN = "an obstacle seen by the body camera"
 OBJECT_DISTANCE_STEP_M = 0.1
 OBJECT_DISTANCE_EXTRA_M = 1.5  # how much further than asked a stand-off point may be
 OBJECT_DIRECTIONS = 36
+BRAKE_CHECK_MARGIN_M = 0.1
+"""Beyond its stopping distance, how much of the old path must be free for a body to keep
+walking it while a replan runs: a period of up to 0.05 s at up to 1.4 m/s, and some."""
+
+
+class Executor(Protocol):
+    """Where plans run: ``concurrent.futures.ThreadPoolExecutor`` or :class:`Immediate`."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any) -> Future: ...
+
+
+class Immediate:
+    """An executor that runs each job at once, in the caller (pure use, simulated clocks)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any) -> Future:
+        out: Future = Future()
+        try:
+            out.set_result(fn(*args))
+        except Exception as exc:  # delivered to whoever reads the result, as an executor does
+            out.set_exception(exc)
+        return out
+
+
+@dataclasses.dataclass
+class _Job:
+    """A plan in flight: its ``generation``, the ``future`` of its :class:`Plan`, the flag that
+    tells its search to give up, the final yaw, the map version it was planned on and, for a
+    replan, why (None: a goal's first plan)."""
+
+    generation: int
+    future: Future
+    abort: threading.Event
+    yaw: float | None
+    map_version: int
+    why: str | None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,8 +120,12 @@ def floor_height(objects: Sequence[m.SceneObject]) -> float:
 class Navigator:
     """See the module docstring."""
 
-    def __init__(self, config: NavConfig = NavConfig()):
+    def __init__(self, config: NavConfig = NavConfig(), executor: Executor | None = None):
         self.config = config
+        self.executor: Executor = Immediate() if executor is None else executor
+        self.generation = 0  # of the plan asked for last
+        self._job: _Job | None = None
+        self._map_version = 0  # counts changes to the working map
         self.objects: dict[str, m.SceneObject] = {}
         self.footprints: list[Footprint] = []  # every object's, mapped or not
         self.map = OccupancyGrid(Bounds(0.0, 0.0, 1.0, 1.0), [], 0.0)  # the global map
@@ -100,8 +151,19 @@ class Navigator:
         bounds = scene_bounds(mapped, floor_extents(objects), start)
         self.map = OccupancyGrid(bounds, mapped, c.radius + c.clearance, c.resolution)
         self.work = self.map.copy()
+        self._map_version += 1
         self.has_map = True
         self.floor_z = floor_height(objects)
+
+    @property
+    def active(self) -> bool:
+        """Whether a goal is in progress: walking, or its plan running."""
+        return self.follower is not None or self._job is not None
+
+    @property
+    def planning(self) -> bool:
+        """Whether a plan is running."""
+        return self._job is not None
 
     def observe(self, sight: Sight, id_names: dict[int, str], s: WalkerState, now: float
                 ) -> list[m.NavigationState]:
@@ -115,13 +177,31 @@ class Navigator:
             label = f"{name!r} ({SEEN})" if name else SEEN
             if self.work.block_points(sight.points[sight.ids == ident], label):
                 added.append(label)
-        if not added or self.follower is None or self._path_free(self.follower, s):
-            return []
+        if added:
+            self._map_version += 1
+        if (not added or self.follower is None or self._job is not None
+                or self._path_free(self.follower.path[self.follower.leg + 1:], s)):
+            return []  # a running plan's result is checked against this map when it comes
         return self.replan(s, now, f"{', '.join(added)} in the way: planning around it")
 
-    def _path_free(self, f: Follower, s: WalkerState) -> bool:
-        legs = [s.position.tolist(), *f.path[f.leg + 1:].tolist()]
+    def _path_free(self, rest: np.ndarray | Sequence, s: WalkerState) -> bool:
+        """Whether the legs from the body through the waypoints ``rest`` are free."""
+        legs = [s.position.tolist(), *np.asarray(rest, dtype=float).reshape(-1, 2).tolist()]
         return all(self.work.segment_free(a, b) for a, b in zip(legs, legs[1:], strict=False))
+
+    def _clear_ahead(self, f: Follower, s: WalkerState) -> bool:
+        """Whether the old path is free for as far as the body needs to stop on it (its
+        stopping distance at full braking plus :data:`BRAKE_CHECK_MARGIN_M`)."""
+        need = s.v * s.v / (2.0 * self.config.limits.max_accel) + BRAKE_CHECK_MARGIN_M
+        a = s.position
+        for b in f.path[f.leg + 1:]:
+            length = float(np.linalg.norm(b - a))
+            if length >= need:
+                return self.work.segment_free(a, a + (b - a) * (need / length))
+            if not self.work.segment_free(a, b):
+                return False
+            a, need = b, need - length
+        return True
 
     # --- goals --------------------------------------------------------------------------
 
@@ -132,6 +212,7 @@ class Navigator:
         out = []
         if self.goal is not None and self.phase not in m.FINAL_NAVIGATION_PHASES:
             out.append(self._state(NavigationPhase.BLOCKED, f"preempted by goal {goal.goal_id}"))
+        self._supersede()
         self.goal, self.goal_point, self.follower = goal, None, None
         if goal.kind == GoalKind.STOP:
             self.goal = None
@@ -191,7 +272,7 @@ class Navigator:
             return (0.0, 0.0, None), (f"distance {goal.distance!r} m is not a usable stand-off "
                                       "(0 to 100 m; 0: the default)")
         d = goal.distance or self.config.object_distance
-        room = self.work.reachable(*self._free_start(s))
+        room = self.work.reachable(*self._free_start(s))  # a flood fill: milliseconds
         for extra in np.arange(0.0, OBJECT_DISTANCE_EXTRA_M + 1e-9, OBJECT_DISTANCE_STEP_M):
             for p in standoff_points(fp, d + extra, s.position):
                 if self.work.bounds.contains(*p) and room[self.work.cell(*p)]:
@@ -211,10 +292,50 @@ class Navigator:
         return (s.x, s.y) if escape is None else tuple(self.work.center(*escape))
 
     def _start(self, s: WalkerState, now: float, target: tuple) -> list[m.NavigationState]:
-        result = plan(self.work, s.position, target[:2])
-        if not result.found:
+        return self._submit(s, now, target[2], None)
+
+    # --- plans in flight ----------------------------------------------------------------
+
+    def _supersede(self) -> None:
+        """Start a new generation: the plan running (if any) gives up, its result unread."""
+        self.generation += 1
+        if self._job is not None:
+            self._job.abort.set()
+            self._job = None
+
+    def _submit(self, s: WalkerState, now: float, yaw: float | None, why: str | None
+                ) -> list[m.NavigationState]:
+        """Plan from ``s`` to the goal point on a copy of the working map; the states of its
+        outcome when the executor has it at once."""
+        assert self.goal_point is not None
+        self._supersede()
+        abort = threading.Event()
+        future = self.executor.submit(plan, self.work.copy(), s.position, self.goal_point,
+                                      abort.is_set)
+        self._job = _Job(self.generation, future, abort, yaw, self._map_version, why)
+        return self._collect(s, now)
+
+    def _collect(self, s: WalkerState, now: float) -> list[m.NavigationState]:
+        """The outcome of the plan in flight, once it is done (nothing before)."""
+        job = self._job
+        if job is None or not job.future.done():
+            return []
+        self._job = None
+        if job.generation != self.generation:  # superseded: never acted on
+            return []
+        try:
+            result: Plan = job.future.result()
+        except Exception as exc:  # a failing plan ends the goal, never the caller
+            result = Plan([], f"planning failed ({type(exc).__name__}: {exc})")
+        if job.why is None and not result.found:
             return [self._state(NavigationPhase.NO_PATH, result.reason)]
-        return self._follow(result, target[2], s, now, "walking")
+        if not result.found:
+            self.follower = None
+            return [self._state(NavigationPhase.BLOCKED, f"{job.why}; {result.reason}", s)]
+        if job.map_version != self._map_version and not self._path_free(result.path[1:], s):
+            return self._submit(s, now, job.yaw, job.why)  # planned on a map now outdated
+        return self._follow(result, job.yaw, s, now, "walking" if job.why is None
+                            else "walking around it")
 
     def _follow(self, result: Plan, yaw: float | None, s: WalkerState, now: float, what: str
                 ) -> list[m.NavigationState]:
@@ -225,30 +346,41 @@ class Navigator:
 
     def replan(self, s: WalkerState, now: float, why: str) -> list[m.NavigationState]:
         """Plan the goal in progress again from ``s`` on the working map (``why``: the
-        planning state's reason); ``blocked`` when no way is left."""
-        if self.follower is None or self.goal_point is None:
+        planning state's reason), superseding a plan still running; ``blocked`` when no way
+        is left (``no_path`` for a goal whose first plan was still running)."""
+        if not self.active or self.goal_point is None:
             return []
-        yaw = self.follower.yaw
+        job = self._job
+        walking = self.follower is not None
+        yaw = self.follower.yaw if walking else job.yaw if job is not None else None
+        again = why if walking or (job is not None and job.why is not None) else None
         out = [self._state(NavigationPhase.PLANNING, why, s)]
-        result = plan(self.work, s.position, self.goal_point)
-        if not result.found:
-            self.follower = None
-            return [*out, self._state(NavigationPhase.BLOCKED, f"{why}; {result.reason}", s)]
-        return out + self._follow(result, yaw, s, now, "walking around it")
+        return out + self._submit(s, now, yaw, again)
 
     # --- walking ------------------------------------------------------------------------
 
     def step(self, s: WalkerState, now: float, bumped: str | None = None
              ) -> tuple[float, float, list[m.NavigationState]]:
         """(v, w, states): the command for the body in state ``s`` at time ``now`` (s), and
-        the states to publish. ``bumped``: the object the body stopped against, if any."""
+        the states to publish (among them the outcome of a plan that has finished).
+        ``bumped``: the object the body stopped against, if any."""
+        states = self._collect(s, now)
+        v, w, more = self._command(s, now, bumped)
+        return v, w, states + more
+
+    def _command(self, s: WalkerState, now: float, bumped: str | None
+                 ) -> tuple[float, float, list[m.NavigationState]]:
         f = self.follower
-        if f is None:
+        if f is None:  # standing, or a first plan running: (0, 0) stops a moving body
             return 0.0, 0.0, []
         if bumped is not None:
             self.follower = None
+            self._supersede()
             return 0.0, 0.0, [self._state(NavigationPhase.BLOCKED, f"stopped against "
                                                                    f"{bumped!r}", s)]
+        if self._job is not None:  # replanning: the old path while the way to stop is free
+            v, w = f.command(s)
+            return (v if self._clear_ahead(f, s) else 0.0), w, []
         if f.done(s):
             self.follower = None
             err = float(np.linalg.norm(f.goal - s.position))
@@ -269,6 +401,7 @@ class Navigator:
     def abandon(self, reason: str) -> m.NavigationState:
         """Stop following the goal in progress: it ends ``blocked`` with ``reason``."""
         self.follower = None
+        self._supersede()
         return self._state(NavigationPhase.BLOCKED, reason)
 
     # --- states -------------------------------------------------------------------------

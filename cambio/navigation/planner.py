@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -16,6 +16,13 @@ from .grid import OccupancyGrid
 START_ESCAPE_M = 0.5
 """A start in a blocked cell (the body within its clearance of something) is walked out of
 to the nearest free cell this close."""
+ABORT_CHECK_EVERY = 2048
+"""A search asks whether to give up once every this many expansions."""
+ABANDONED = "planning abandoned: a newer request superseded it"
+
+
+class Abandoned(Exception):
+    """A search told to give up (its result is no longer wanted)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,8 +50,11 @@ def path_length(path: Sequence[Point]) -> float:
     return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
 
 
-def plan(grid: OccupancyGrid, start: Point, goal: Point) -> Plan:
-    """The shortest free path from ``start`` to ``goal`` ([x, y] m), smoothed."""
+def plan(grid: OccupancyGrid, start: Point, goal: Point,
+         abort: Callable[[], bool] | None = None) -> Plan:
+    """The shortest free path from ``start`` to ``goal`` ([x, y] m), smoothed. ``abort``,
+    asked now and then during the search: when it returns True the search stops and the plan
+    is empty with reason :data:`ABANDONED`."""
     sx, sy, gx, gy = (float(v) for v in (*start[:2], *goal[:2]))
     if not grid.bounds.contains(gx, gy):
         return Plan([], f"goal ({gx:.2f}, {gy:.2f}) is outside the map ({grid.bounds})")
@@ -62,7 +72,10 @@ def plan(grid: OccupancyGrid, start: Point, goal: Point) -> Plan:
                             f"{START_ESCAPE_M} m")
         begin = escape
         head.append(grid.center(*begin).tolist())
-    cells = astar(grid.blocked, begin, grid.cell(gx, gy))
+    try:
+        cells = astar(grid.blocked, begin, grid.cell(gx, gy), abort)
+    except Abandoned:
+        return Plan([], ABANDONED)
     if cells is None:
         return Plan([], f"no free way from ({sx:.2f}, {sy:.2f}) to ({gx:.2f}, {gy:.2f}): "
                         f"blocked by {', '.join(repr(n) for n in grid.names) or 'the map edge'}")
@@ -70,14 +83,17 @@ def plan(grid: OccupancyGrid, start: Point, goal: Point) -> Plan:
     return Plan(smooth(grid, [*head, *middle, [gx, gy]]))
 
 
-def astar(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
-          ) -> list[tuple[int, int]] | None:
+def astar(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
+          abort: Callable[[], bool] | None = None) -> list[tuple[int, int]] | None:
     """The cells of a shortest 8-connected path over the free cells of ``blocked`` (a diagonal
-    step only between two free side cells: no corner cutting), or None.
+    step only between two free side cells: no corner cutting), or None; :class:`Abandoned`
+    when ``abort()`` (asked every :data:`ABORT_CHECK_EVERY` expansions) says so.
 
     Cells are flat indices into the grid padded with one blocked cell all round (no bounds
     checks in the loop); costs and parents are flat lists; the heuristic is the octile
-    distance."""
+    distance, and among equal estimates the cell nearer the goal goes first (on open ground
+    the search then runs along one of the many equally short paths instead of widening over
+    all of them)."""
     nx, ny = blocked.shape
     w = ny + 2
     padded = np.zeros((nx + 2, w), dtype=bool)
@@ -95,25 +111,31 @@ def astar(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
     parent = [-1] * len(free)
     closed = bytearray(len(free))
     cost[s] = 0.0
-    frontier = [(0.0, s)]
+    frontier = [(0.0, 0.0, s)]
+    push, pop = heapq.heappush, heapq.heappop
+    expanded = 0
     while frontier:
-        _, cur = heapq.heappop(frontier)
+        _, _, cur = pop(frontier)
         if cur == g:
             return _walk_back(parent, cur, w)
         if closed[cur]:
             continue
         closed[cur] = 1
+        expanded += 1
+        if abort is not None and expanded % ABORT_CHECK_EVERY == 0 and abort():
+            raise Abandoned
         base = cost[cur]
         steps = [(cur + d, 1.0) for d in sides if free[cur + d]]
         steps += [(cur + d, diag) for d, a, b in corners
                   if free[cur + d] and free[cur + a] and free[cur + b]]
         for nxt, step in steps:
             new = base + step
-            if new < cost[nxt]:
+            if new < cost[nxt] and not closed[nxt]:
                 cost[nxt], parent[nxt] = new, cur
                 ni, nj = divmod(nxt, w)
                 dx, dy = abs(ni - gi), abs(nj - gj)
-                heapq.heappush(frontier, (new + (dx + k * dy if dx > dy else dy + k * dx), nxt))
+                h = dx + k * dy if dx > dy else dy + k * dx
+                push(frontier, (new + h, h, nxt))
     return None
 
 
@@ -140,16 +162,23 @@ def nearest_free(grid: OccupancyGrid, cell: tuple[int, int]) -> tuple[int, int] 
 
 
 def smooth(grid: OccupancyGrid, path: list[list[float]]) -> list[list[float]]:
-    """The path with every waypoint dropped that a free straight leg can skip (greedy: from
-    each kept point, to the farthest point in free line of sight)."""
+    """The path with the waypoints dropped that a free straight leg can skip. First one pass
+    along it (from each kept point the leg stretches for as long as it stays free, and the
+    point before the first it cannot reach is kept), then, over those few points, from each
+    kept one straight to the farthest in free line of sight."""
     if len(path) <= 2:
         return path
-    out = [path[0]]
+    pulled = [path[0]]
+    for k in range(2, len(path)):
+        if not grid.segment_free(pulled[-1], path[k]):
+            pulled.append(path[k - 1])
+    pulled.append(path[-1])
+    out = [pulled[0]]
     i = 0
-    while i < len(path) - 1:
-        j = len(path) - 1
-        while j > i + 1 and not grid.segment_free(path[i], path[j]):
+    while i < len(pulled) - 1:
+        j = len(pulled) - 1
+        while j > i + 1 and not grid.segment_free(pulled[i], pulled[j]):
             j -= 1
-        out.append(path[j])
+        out.append(pulled[j])
         i = j
     return out

@@ -38,7 +38,7 @@ def walk(nav: Navigator, body: SimBody, goal: m.NavigationGoal, until_s: float =
     t, next_look = 0.0, 0.0
     published = nav.set_goal(goal, body.state, t)
     states = [body.state]
-    while nav.follower is not None and t < until_s:
+    while nav.active and t < until_s:
         if see is not None and t >= next_look:
             published += see(body.state, t)
             next_look += see_every_s
