@@ -1,7 +1,8 @@
 """Navigation: planning time against map size, and the cost of the navigation node's period
 and of a body-camera depth image.
 
-    python benchmarks/navigation.py [--sizes 5 10 20 40] [--plans 20] [--seed 1]
+    python benchmarks/navigation.py [--sizes 5 10 20 40] [--plans 20] [--gap-plans 5]
+                                    [--seed 1]
 
 Maps: square rooms ``size`` m on a side (5 cm cells, so size² · 400 cells) holding one box
 (0.2–0.8 m a side, any yaw) per 4 m² at random, the body's radius plus clearance (0.30 m)
@@ -9,6 +10,13 @@ inflated around each. Each plan goes from a random free point to another at leas
 room away (A* over the grid, then the path smoothed), ``--plans`` of them per size; printed:
 the map's build time, the planning time's median and p99, and the path length. Unreachable
 pairs are counted apart (their time is the whole free region searched).
+
+The odometry gap: the longest interval between two periods of a 100 Hz loop that runs as the
+navigation node's does (the navigator's step and the simulated body's, then what the node
+would publish) from a goal to the outcome of its plan, on the same rooms: with the plan run
+in the period (an :class:`~cambio.navigation.navigator.Immediate` executor, as the node did
+before) and on a worker thread (as the node does), the median and the worst over
+``--gap-plans`` goals.
 
 Also, on the default scene: one navigation period (the follower's command, the simulated
 body's step with its collision check) while walking, and one 128×64 body-camera depth image
@@ -19,7 +27,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -35,6 +45,8 @@ from cambio.navigation import (
     plan,
 )
 from cambio.navigation.grid import Bounds
+from cambio.navigation.navigator import Executor, Immediate
+from cambio.nodes.navigation import SWITCH_INTERVAL_S
 from cambio.render import Renderer
 from cambio.render.scene import load_scene, parse_scene
 from cambio.render.scene_message import scene_message
@@ -89,6 +101,71 @@ def planning(sizes: list[float], plans: int, seed: int) -> None:
               f"{np.median(lengths):.1f} | {unreachable} |", flush=True)
 
 
+PERIOD_S = 0.01
+
+
+def far_pair(nav: Navigator, size: float, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    free = nav.map.centers()[~nav.map.blocked]
+    while True:
+        a, b = free[rng.integers(len(free))], free[rng.integers(len(free))]
+        if math.dist(a, b) >= size / 2:
+            return a, b
+
+
+def gap_during_plan(nav: Navigator, start: np.ndarray, goal: np.ndarray,
+                    executor: Executor) -> tuple[float, float]:
+    """(the longest interval between periods, the plan's time) (s): a 100 Hz loop sends the
+    goal in a period and runs until the plan's outcome comes out of the navigator's step."""
+    nav.executor = executor
+    body = SimBody((*start, 0.0), nav.config.limits, nav.config.radius, nav.footprints)
+    stamps: list[float] = []
+    due, sent, outcome = time.perf_counter(), None, None
+    while outcome is None or time.perf_counter() < outcome + 3 * PERIOD_S:
+        time.sleep(max(0.0, due - time.perf_counter()))
+        now = time.perf_counter()
+        stamps.append(now)
+        states = []
+        if sent is None:
+            sent = now
+            states = nav.set_goal(m.NavigationGoal(kind="point", point=goal.tolist()),
+                                  body.state, now)
+        v, w, more = nav.step(body.state, now, body.bumped)
+        body.step(v, w, PERIOD_S)
+        if outcome is None and any(st.phase != "planning" for st in states + more):
+            outcome = time.perf_counter()
+        due = max(due + PERIOD_S, now)
+    nav.set_goal(m.NavigationGoal(kind="stop"), body.state, 0.0)
+    return float(np.max(np.diff(stamps))), outcome - sent
+
+
+def odometry_gaps(sizes: list[float], plans: int, seed: int) -> None:
+    print("\n| room (m) | plan (ms, median) | gap, plan in the period (ms, median / max) | "
+          "gap, plan on a worker thread (ms, median / max) |")
+    print("| --- | --- | --- | --- |")
+    worker = ThreadPoolExecutor(1)
+    default_switch = sys.getswitchinterval()
+    try:
+        for size in sizes:
+            rng = np.random.default_rng(seed)
+            nav = Navigator()
+            nav.set_scene(room(size, rng), (0.0, 0.0))
+            inline, threaded, took = [], [], []
+            for _ in range(plans):
+                a, b = far_pair(nav, size, rng)
+                gap, plan_s = gap_during_plan(nav, a, b, Immediate())
+                inline.append(gap)
+                took.append(plan_s)
+                sys.setswitchinterval(SWITCH_INTERVAL_S)  # as the node sets it
+                threaded.append(gap_during_plan(nav, a, b, worker)[0])
+                sys.setswitchinterval(default_switch)
+            print(f"| {size:g} | {np.median(took) * 1e3:.0f} | {np.median(inline) * 1e3:.0f} / "
+                  f"{np.max(inline) * 1e3:.0f} | {np.median(threaded) * 1e3:.0f} / "
+                  f"{np.max(threaded) * 1e3:.0f} |", flush=True)
+    finally:
+        sys.setswitchinterval(default_switch)
+        worker.shutdown()
+
+
 def period_and_depth() -> None:
     scene = load_scene("")
     objects = scene_message(scene, {a.name: a.joints for a in scene.avatars}, 1, 1).objects
@@ -99,7 +176,7 @@ def period_and_depth() -> None:
     ticks, looks, t = [], [], 0.0
     nav.set_goal(m.NavigationGoal(kind="point", point=[3.0, 1.8]), body.state, 0.0)
     mapped = {o.id for o in objects if o.mapped}
-    while nav.follower is not None and t < 30.0:
+    while nav.active and t < 30.0:
         t0 = time.perf_counter()
         v, w, _ = nav.step(body.state, t, body.bumped)
         body.step(v, w, 0.01)
@@ -128,9 +205,11 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=float, nargs="+", default=[5, 10, 20, 40])
     parser.add_argument("--plans", type=int, default=20)
+    parser.add_argument("--gap-plans", type=int, default=5)
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     planning(args.sizes, args.plans, args.seed)
+    odometry_gaps(args.sizes, args.gap_plans, args.seed)
     period_and_depth()
 
 

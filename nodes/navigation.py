@@ -15,7 +15,9 @@ state is repeated at ``state_rate_hz``.
 The map is the footprints (seen from above) of the objects of ``/env/scene`` that are mapped
 (``mapped`` true, the default), inflated by the body's ``radius`` and a ``clearance``; the
 floor (horizontal planes below the neck pivot) bounds it. Paths are A* over that grid,
-smoothed into straight legs, and walked within ``max_speed`` (at most 1.4 m/s),
+smoothed into straight legs, searched on a worker thread (the odometry keeps its rate while
+a long plan runs; a newer goal, a stop or a scene change supersedes a running plan), and
+walked within ``max_speed`` (at most 1.4 m/s),
 ``max_turn_rate``, ``max_accel`` and ``max_turn_accel``. Local avoidance: the body camera's
 depth (``/env/body/depth``, with its world pose and object ids) shows what stands between
 the floor and ``body_top`` within ``depth_range``; whatever the map does not hold goes onto a
@@ -34,7 +36,9 @@ does not render the body camera); publishes ``/body/odometry`` (BodyOdometry) an
 from __future__ import annotations
 
 import math
+import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -54,6 +58,10 @@ from cambio.runtime import KeepAll, Latest, Node, Param, Pub, Sub
 
 BODY_DEPTH = topics.depth_topic(topics.BODY_CAMERA)
 MAX_STEP_S = 0.05  # a late period is simulated as at most this long (no leaps through walls)
+SWITCH_INTERVAL_S = 0.001
+"""While a plan runs on its worker thread (pure Python: it holds the interpreter), the period
+waits at most this long for its turn (Python's default is 5 ms: gaps of 15–30 ms in a 100 Hz
+odometry; see docs/navigation.md). The node is a process of its own."""
 
 
 class NavigationNode(Node):
@@ -98,15 +106,20 @@ class NavigationNode(Node):
         p = self.params
         try:
             start = self._start_pose()
-            self.nav = Navigator(NavConfig(
+            config = NavConfig(
                 radius=p["radius"], clearance=p["clearance"], resolution=p["resolution"],
                 object_distance=p["object_distance"], stall_s=p["stall_s"],
                 tolerance=Tolerance(), limits=WalkLimits(
-                    p["max_speed"], p["max_turn_rate"], p["max_accel"], p["max_turn_accel"])))
+                    p["max_speed"], p["max_turn_rate"], p["max_accel"], p["max_turn_accel"]))
         except ValueError as exc:
             self.log.error("%s", exc)
             self.request_shutdown(2)
             return
+        # plans run beside the period, so that odometry keeps its rate while one is searched
+        self._planner = ThreadPoolExecutor(1, thread_name_prefix="navigation-plan")
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+        self.nav = Navigator(config, executor=self._planner)
+        self.add_shutdown_hook(self._stop_planning)
         self.body = SimBody(start, self.nav.config.limits, p["radius"])
         self.scene: m.Scene | None = None
         self.pending: m.NavigationGoal | None = None  # a goal that came before the map
@@ -137,6 +150,10 @@ class NavigationNode(Node):
                              f"{m.MAX_COORDINATE_M:g} m limit on world coordinates")
         return float(start[0]), float(start[1]), math.radians(float(start[2]))
 
+    def _stop_planning(self) -> None:
+        self.nav.close()  # a running search gives up
+        self._planner.shutdown(wait=True, cancel_futures=True)
+
     def retain(self) -> dict | None:
         body = getattr(self, "body", None)
         return None if body is None else {"pose": [body.state.x, body.state.y, body.state.yaw]}
@@ -161,7 +178,7 @@ class NavigationNode(Node):
             self.log.warning("the body at (%.2f, %.2f) overlaps %r", s.x, s.y, inside.name)
         self.log.info("map of %d×%d cells over %s; obstacles: %s", *self.nav.map.shape,
                       self.nav.map.bounds, ", ".join(self.nav.map.names) or "none")
-        if self.nav.follower is not None:  # walking: the new map's way, from here
+        if self.nav.active:  # walking or planning: the new map's way, from here
             self._publish(self.nav.replan(s, time.monotonic(), "the scene changed: replanning"))
         if self.pending is not None:
             goal, self.pending = self.pending, None

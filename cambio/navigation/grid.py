@@ -12,6 +12,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 
+import cv2
 import numpy as np
 
 from .footprint import Footprint, Point
@@ -154,20 +155,15 @@ class OccupancyGrid:
 
     def reachable(self, x: float, y: float) -> np.ndarray:
         """The free cells connected (4-neighbours) to the cell of (x, y): a bool mask (all
-        False when that cell is blocked)."""
-        free = ~self.blocked
+        False when that cell is blocked). One flood fill (OpenCV's, in C)."""
+        i, j = self.cell(x, y, clip=True)
+        free = (self.owner < 0).astype(np.uint8)
         out = np.zeros(self.shape, dtype=bool)
-        out[self.cell(x, y, clip=True)] = free[self.cell(x, y, clip=True)]
-        while True:
-            grown = out.copy()
-            grown[1:] |= out[:-1]
-            grown[:-1] |= out[1:]
-            grown[:, 1:] |= out[:, :-1]
-            grown[:, :-1] |= out[:, 1:]
-            grown &= free
-            if np.array_equal(grown, out):
-                return out
-            out = grown
+        if not free[i, j]:
+            return out
+        mask = np.zeros((self.shape[0] + 2, self.shape[1] + 2), dtype=np.uint8)
+        cv2.floodFill(free, mask, (j, i), 1, 0, 0, 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
+        return mask[1:-1, 1:-1].astype(bool)
 
     def copy(self) -> OccupancyGrid:
         out = object.__new__(OccupancyGrid)

@@ -404,6 +404,10 @@ class Navigator:
         self._supersede()
         return self._state(NavigationPhase.BLOCKED, reason)
 
+    def close(self) -> None:
+        """Give up the plan running, if any (its result is never read)."""
+        self._supersede()
+
     # --- states -------------------------------------------------------------------------
 
     def current(self, s: WalkerState) -> m.NavigationState:

@@ -98,7 +98,7 @@ def astar(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     w = ny + 2
     padded = np.zeros((nx + 2, w), dtype=bool)
     padded[1:-1, 1:-1] = ~blocked
-    free = padded.reshape(-1).tolist()
+    free = padded.tobytes()  # indexed as fast as a list, made without one (a memory copy)
     s = (start[0] + 1) * w + start[1] + 1
     g = (goal[0] + 1) * w + goal[1] + 1
     if not (free[s] and free[g]):
