@@ -17,7 +17,7 @@ START_ESCAPE_M = 0.5
 """A start in a blocked cell (the body within its clearance of something) is walked out of
 to the nearest free cell this close."""
 ABORT_CHECK_EVERY = 2048
-"""A search asks whether to give up once every this many expansions."""
+"""A search asks whether to give up at its first expansion and once every this many after."""
 ABANDONED = "planning abandoned: a newer request superseded it"
 
 
@@ -122,7 +122,7 @@ def astar(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
             continue
         closed[cur] = 1
         expanded += 1
-        if abort is not None and expanded % ABORT_CHECK_EVERY == 0 and abort():
+        if abort is not None and expanded % ABORT_CHECK_EVERY == 1 and abort():
             raise Abandoned
         base = cost[cur]
         steps = [(cur + d, 1.0) for d in sides if free[cur + d]]

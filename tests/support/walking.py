@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
+from concurrent.futures import Future
 
 import numpy as np
 
@@ -62,3 +63,26 @@ def box_distance(p: np.ndarray, center, half, yaw: float = 0.0) -> np.ndarray:
 def disc_distance(p: np.ndarray, center, radius: float) -> np.ndarray:
     return np.maximum(np.linalg.norm(np.asarray(p, dtype=float) - center, axis=-1) - radius,
                       0.0)
+
+
+class Held:
+    """An executor that holds each job until the test runs it: a plan as slow as the test
+    wants, on the simulated clock. ``jobs`` in the order submitted, each (fn, args, future)."""
+
+    def __init__(self) -> None:
+        self.jobs: list[tuple[Callable, tuple, Future]] = []
+
+    def submit(self, fn: Callable, /, *args) -> Future:
+        future: Future = Future()
+        self.jobs.append((fn, args, future))
+        return future
+
+    def run(self, index: int = -1):
+        """Run job ``index`` now; its result."""
+        fn, args, future = self.jobs[index]
+        future.set_result(fn(*args))
+        return future.result()
+
+    def aborted(self, index: int) -> bool:
+        """Whether job ``index`` has been told to give up (its last argument: the flag)."""
+        return bool(self.jobs[index][1][-1]())
