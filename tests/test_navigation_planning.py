@@ -15,7 +15,7 @@ from cambio import messages as m
 from cambio.navigation import Navigator, OccupancyGrid, SimBody, footprints
 from cambio.navigation.avoidance import Sight
 from cambio.navigation.grid import Bounds
-from cambio.navigation.planner import ABANDONED
+from cambio.navigation.planner import ABANDONED, astar
 from tests.support.walking import DT, Held, box_distance
 from tests.test_navigation import HALL, RADIUS, ROOM, check_limits, objects_of
 
@@ -218,6 +218,7 @@ def bfs(free: np.ndarray, start: tuple[int, int]) -> np.ndarray:
 
 def test_the_reachable_region_is_the_connected_free_region():
     rng = np.random.default_rng(5)
+    outcomes = set()
     for trial in range(6):
         size = 2.0 + trial
         boxes = [{"name": f"b{i}", "shape": "box", "size": [*rng.uniform(0.1, 0.6, 2), 1.0],
@@ -228,6 +229,15 @@ def test_the_reachable_region_is_the_connected_free_region():
                              0.15, 0.1 if trial % 2 else 0.05)
         for x, y in rng.uniform(0, size, (4, 2)):
             cell = grid.cell(x, y, clip=True)
-            assert np.array_equal(grid.reachable(x, y), bfs(~grid.blocked, cell))
+            region = bfs(~grid.blocked, cell)
+            assert np.array_equal(grid.reachable(x, y), region)
+            free = np.argwhere(~grid.blocked)
+            for goal in map(tuple, free[rng.integers(len(free), size=2)]):
+                # the A* connects just those cells (the planner's shortcut for a goal outside
+                # the start's region)
+                found = astar(grid.blocked, cell, goal) is not None
+                assert found == bool(region[goal])
+                outcomes.add(found)
+    assert outcomes == {True, False}  # goals in the start's region and beyond it
     corner = OccupancyGrid(Bounds(0, 0, 1, 1), [], 0.1)
     assert corner.reachable(1e300, -1e300).all()  # clipped into the grid; an empty map is one

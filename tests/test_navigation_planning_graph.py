@@ -1,8 +1,9 @@
-"""Slow plans in the real navigation node: on a large map (a 24 m floor, 230 000 cells), a goal
-fenced off makes the A* search the whole free region. While it runs the odometry keeps
-flowing at its rate; a newer goal supersedes it and wins; a scene change that fences off the
-goal of a walk has the body replan (as slowly) while it walks, stopping short of the new fence
-within its limits. The scene comes from the test (no environment node)."""
+"""Slow plans in the real navigation node: on a large map (a 24 m floor, 230 000 cells) cut by
+walls into a serpentine, the way to a goal a few corridors off is a long one that the A*
+searches for about a second. While it runs the odometry keeps flowing at its rate; a newer
+goal supersedes it and wins; a scene change that closes the way a walk takes has the body
+replan (as slowly) while it walks on, within its limits. The scene comes from the test (no
+environment node)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import pytest
 
 from cambio import messages as m
 from cambio.cli.walk_request import wait_until_navigation_ready
+from cambio.kinematics.body import MAX_EXTRAPOLATION_S
 from cambio.messages import topics
 from cambio.render.scene import parse_scene
 from cambio.render.scene_message import scene_message
@@ -24,21 +26,27 @@ from tests.support.walking import box_distance
 pytestmark = pytest.mark.processes
 
 RATE_HZ = 100.0
+MAX_SPEED = 1.4
 RADIUS = 0.25
-FLOOR = {"name": "floor", "shape": "plane", "size": [24.0, 24.0], "position": [0.0, 0.0, -1.2]}
+MAX_GAP_S = MAX_EXTRAPOLATION_S
+"""How far the body tracker extrapolates the odometry (0.2 s): a longer gap leaves the other
+nodes without a body frame. (Two shared cores delay a period by tens of ms even with no plan
+running.)"""
+HALF = 12.0
+FLOOR = {"name": "floor", "shape": "plane", "size": [2 * HALF, 2 * HALF],
+         "position": [0.0, 0.0, -1.2]}
 
 
-def fence(name: str, x: float, y: float, half: float) -> list[dict]:
-    """Four thin boxes closing the square of side 2·``half`` about (x, y) (m)."""
-    sides = [(x, y - half, (2 * half + 0.1, 0.1)), (x, y + half, (2 * half + 0.1, 0.1)),
-             (x - half, y, (0.1, 2 * half + 0.1)), (x + half, y, (0.1, 2 * half + 0.1))]
-    return [{"name": f"{name}{i}", "shape": "box", "size": [sx, sy, 1.0],
-             "position": [cx, cy, -0.7]} for i, (cx, cy, (sx, sy)) in enumerate(sides)]
+def wall(name: str, x0: float, x1: float, y: float) -> dict:
+    """A wall along x from ``x0`` to ``x1`` at ``y`` (m), 0.1 m thick."""
+    return {"name": name, "shape": "box", "size": [x1 - x0, 0.1, 1.0],
+            "position": [(x0 + x1) / 2, y, -0.7]}
 
 
-FAR_FENCE = fence("far", 8.0, 8.0, 0.8)
-NEAR_FENCE = fence("near", 4.6, 0.0, 0.8)  # its west side, x = 3.8, crosses the walk to 4.6
-NEAR_WEST = ((3.8, 0.0), (0.05, 0.85))  # centre, half sizes (m)
+WALLS = [wall("w6", -HALF + 2, HALF, 6.0), wall("w9", -HALF, HALF - 2, 9.0)]
+EAST_GAP = [FLOOR, wall("w3", -HALF, HALF - 2, 3.0), *WALLS]  # y = 3 open at x > 10
+WEST_GAP = [FLOOR, wall("w3", -HALF + 2, HALF, 3.0), *WALLS]  # ... closed, open at x < -10
+FAR = [0.0, 10.5]  # three corridors up: a 65 m way
 
 
 def scene(objects: list[dict], revision: int) -> m.Scene:
@@ -53,7 +61,7 @@ class Watch:
         self.client = client
         self.odometry: list[tuple[float, ...]] = []
         self.states: list[m.NavigationState] = []
-        self.scene = scene([FLOOR, *FAR_FENCE], 1)
+        self.scene = scene(EAST_GAP, 1)
         client.subscribe(topics.BODY_ODOMETRY, m.BodyOdometry, self._on_odometry, KeepAll())
         client.subscribe(topics.NAVIGATION_STATE, m.NavigationState, self.states.append,
                          KeepAll())
@@ -71,82 +79,104 @@ class Watch:
                 next_scene = now + 0.25
             self.client.spin_once(0.02)
 
+    def of(self, goal_id: int) -> list[m.NavigationState]:
+        """Goal ``goal_id``'s states, without the periodic repeats of the one before."""
+        out: list[m.NavigationState] = []
+        for s in self.states:
+            if s.goal_id == goal_id and (not out or (s.phase, s.reason) != (out[-1].phase,
+                                                                             out[-1].reason)):
+                out.append(s)
+        return out
+
+    def phase(self, goal_id: int) -> str | None:
+        mine = self.of(goal_id)
+        return mine[-1].phase if mine else None
+
     def final(self, goal_id: int) -> m.NavigationState | None:
         return next((s for s in self.states if s.goal_id == goal_id
                      and s.phase in m.FINAL_NAVIGATION_PHASES), None)
 
-    def send(self, goal_id: int, point: list[float]) -> None:
-        self.client.publish(topics.NAVIGATION_GOAL,
-                            m.NavigationGoal(kind="point", point=point, goal_id=goal_id))
+    def send(self, goal_id: int, point: list[float] | None) -> None:
+        """A goal to ``point`` (None: stop)."""
+        goal = m.NavigationGoal(kind="stop", goal_id=goal_id) if point is None else \
+            m.NavigationGoal(kind="point", point=point, goal_id=goal_id)
+        self.client.publish(topics.NAVIGATION_GOAL, goal)
 
-    def stamps(self, goal_id: int, first: str, last: str) -> tuple[float, float]:
-        """Stamps of goal ``goal_id``'s first state ``first`` and its next state ``last``."""
-        mine = [s for s in self.states if s.goal_id == goal_id]
-        start = next(s for s in mine if s.phase == first)
-        end = next(s for s in mine if s.phase == last and s.header.stamp >= start.header.stamp)
-        return start.header.stamp, end.header.stamp
+    def stamps(self, goal_id: int, phase: str) -> tuple[float, ...]:
+        """Stamps (the node's clock) of goal ``goal_id``'s states ``phase``."""
+        return tuple(s.header.stamp for s in self.of(goal_id) if s.phase == phase)
 
     def gaps_between(self, t0: float, t1: float) -> np.ndarray:
-        """The intervals between odometry messages from ``t0`` to ``t1`` (s, node stamps)."""
+        """The intervals between the odometry messages around ``t0`` to ``t1`` (s): from the
+        last before to the first after."""
         t = np.array([o[0] for o in self.odometry])
-        inside = t[(t >= t0 - 0.05) & (t <= t1 + 0.05)]
-        return np.diff(inside)
+        lo, hi = np.searchsorted(t, t0) - 1, np.searchsorted(t, t1) + 1
+        return np.diff(t[max(lo, 0):hi])
 
 
 def check_flowing(gaps: np.ndarray, seconds: float) -> None:
-    """The odometry kept its rate over a plan ``seconds`` long: no interval beyond 0.1 s (ten
-    periods; the plan itself lasts longer) and at least half the messages due."""
+    """The odometry kept its rate over a plan ``seconds`` long (longer than any gap allowed):
+    at least half the messages due, and no interval beyond :data:`MAX_GAP_S`."""
     assert seconds >= 0.3, f"the plan took only {seconds:.3f} s: not slow enough to tell"
     assert len(gaps) >= 0.5 * seconds * RATE_HZ, f"{len(gaps)} intervals in {seconds:.3f} s"
-    assert np.max(gaps) <= 0.1, np.sort(gaps)[-5:]
+    assert np.max(gaps) <= MAX_GAP_S, np.sort(gaps)[-5:]
 
 
 def test_slow_plans_leave_the_odometry_flowing_and_a_newer_goal_wins(tmp_path):
     launch = REPO_ROOT / "launch" / "navigation.yaml"
-    with launched(launch, {"body_start": "[0.0, 0.0, 0.0]", "rate_hz": RATE_HZ}) as graph:
+    with launched(launch, {"body_start": "[0.0, 0.0, 0.0]", "rate_hz": RATE_HZ,
+                           "max_speed": MAX_SPEED}) as graph:
         with GraphClient(master=graph.master) as client:
             watch = Watch(client)
             wait_until_navigation_ready(client, 30)
             watch.until(lambda: len(watch.odometry) > 10, 10)
 
-            watch.send(1, [8.0, 8.0])  # fenced off: the whole free region is searched
-            watch.until(lambda: watch.final(1) is not None, 30)
-            assert watch.final(1).phase == "no_path"
-            assert "no free way" in watch.final(1).reason
-            t0, t1 = watch.stamps(1, "planning", "no_path")
-            check_flowing(watch.gaps_between(t0, t1), t1 - t0)
+            sent = time.time()  # the node's stamps are on this machine's clock too
+            watch.send(1, FAR)
+            watch.until(lambda: watch.phase(1) == "moving", 30)
+            t1 = watch.stamps(1, "moving")[0]
+            check_flowing(watch.gaps_between(sent, t1), t1 - sent)
+            watch.until(lambda: watch.odometry[-1][3] > 0.3, 10)  # walking
 
-            watch.send(2, [8.0, 8.0])  # as slow, and superseded at once
-            watch.send(3, [1.5, 0.0])
-            watch.until(lambda: watch.final(3) is not None, 30)
-            two = [s for s in watch.states if s.goal_id == 2]
-            assert [s.phase for s in two] == ["planning", "blocked"]
-            assert "preempted by goal 3" in two[-1].reason
-            assert watch.final(3).phase == "arrived", watch.final(3).reason
+            watch.send(2, FAR)  # as slow a plan, superseded while it runs
+            watch.until(lambda: watch.phase(2) == "planning", 10)
+            watch.until(lambda: watch.odometry[-1][0] > watch.stamps(2, "planning")[0] + 0.2, 10)
+            assert watch.phase(2) == "planning"
+            watch.send(3, [1.5, 4.5])  # the corridor above, by the east gap
+            watch.until(lambda: watch.phase(3) == "moving", 30)
+            assert [s.phase for s in watch.of(1)][-1] == "blocked"
+            assert [s.phase for s in watch.of(2)] == ["planning", "blocked"]
+            assert "preempted by goal 3" in watch.of(2)[-1].reason
+            assert watch.of(3)[-1].goal == [1.5, 4.5]  # goal 3 won: it is walked
+            watch.until(lambda: watch.odometry[-1][1] > 2.5, 10)
+            changed = time.time()
+            watch.scene = scene(WEST_GAP, 2)  # the way east closed: round by the west
+            watch.until(lambda: watch.phase(3) != "planning" and any(
+                s.phase == "planning" for s in watch.of(3)[2:]), 30)
+            three = watch.of(3)
+            assert [s.phase for s in three] == ["planning", "moving", "planning", "moving"], \
+                three[-1].reason
+            assert "the scene changed" in three[2].reason
+            assert "walking around it" in three[3].reason
+            t1 = three[3].header.stamp
+            check_flowing(watch.gaps_between(changed, t1), t1 - changed)
+            moving = [o for o in watch.odometry if changed <= o[0] <= t1]
+            assert min(o[3] for o in moving) > 0.5  # it walked on while replanning
+            watch.send(4, None)
+            watch.until(lambda: watch.phase(4) == "idle" and watch.odometry[-1][3] == 0.0, 10)
+        check_track(np.array(watch.odometry), changed)
 
-            watch.send(4, [4.6, 0.0])
-            watch.until(lambda: any(s.goal_id == 4 and s.phase == "moving"
-                                    for s in watch.states), 10)
-            watch.until(lambda: watch.odometry[-1][1] > 2.0, 10)
-            watch.scene = scene([FLOOR, *FAR_FENCE, *NEAR_FENCE], 2)  # fences goal 4 off
-            watch.until(lambda: watch.final(4) is not None, 30)
-            four = watch.final(4)
-            assert four.phase == "blocked" and "the scene changed" in four.reason
-            assert "no free way" in four.reason  # not stopped against the fence
-            t0, t1 = watch.stamps(4, "planning", "blocked")
-            check_flowing(watch.gaps_between(t0, t1), t1 - t0)
-            watch.until(lambda: watch.odometry[-1][3] == 0.0, 5)
-        check_track(np.array(watch.odometry))
 
-
-def check_track(samples: np.ndarray) -> None:
-    """Every odometry message: within the speeds and accelerations (1 m/s, 1 m/s², 4 rad/s²
-    and 1.5 rad/s by default), clear of the fence that came in the way."""
+def check_track(samples: np.ndarray, changed: float) -> None:
+    """Every odometry message: within the speeds and accelerations (1.4 m/s, 1 m/s²,
+    4 rad/s² and 1.5 rad/s), clear of the walls (the piece that closed the east gap, from
+    when it came)."""
     t, xy, speed, turn = samples[:, 0], samples[:, 1:3], samples[:, 3], samples[:, 4]
     assert np.all(np.diff(t) > 0)
-    assert np.max(speed) <= 1.0 + 1e-9 and np.max(np.abs(turn)) <= 1.5 + 1e-9
-    assert np.max(speed) > 0.5  # it did walk
+    assert np.max(speed) <= MAX_SPEED + 1e-9 and np.max(np.abs(turn)) <= 1.5 + 1e-9
     slack = 0.06  # a period is at most 0.05 s of simulated time, stamped a little later
     assert np.all(np.abs(np.diff(speed)) <= 1.0 * (np.diff(t) + slack))
     assert np.all(np.abs(np.diff(turn)) <= 4.0 * (np.diff(t) + slack))
-    assert np.min(box_distance(xy, *NEAR_WEST)) >= RADIUS
+    assert np.min(box_distance(xy, (0.0, 3.0), (HALF - 2, 0.05))) >= RADIUS
+    after = xy[t >= changed]
+    assert np.min(box_distance(after, (HALF - 1, 3.0), (1.0, 0.05))) >= RADIUS

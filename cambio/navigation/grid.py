@@ -155,8 +155,12 @@ class OccupancyGrid:
 
     def reachable(self, x: float, y: float) -> np.ndarray:
         """The free cells connected (4-neighbours) to the cell of (x, y): a bool mask (all
-        False when that cell is blocked). One flood fill (OpenCV's, in C)."""
-        i, j = self.cell(x, y, clip=True)
+        False when that cell is blocked)."""
+        return self.region(*self.cell(x, y, clip=True))
+
+    def region(self, i: int, j: int) -> np.ndarray:
+        """The free cells connected (4-neighbours) to cell (i, j): a bool mask (all False
+        when it is blocked). One flood fill (OpenCV's, in C: milliseconds on any map)."""
         free = (self.owner < 0).astype(np.uint8)
         out = np.zeros(self.shape, dtype=bool)
         if not free[i, j]:

@@ -1,5 +1,7 @@
 """The global planner: A* over the occupancy grid's free cells (8-connected, octile
-heuristic), then the path shortened to the fewest straight legs the grid leaves free."""
+heuristic), then the path shortened to the fewest straight legs the grid leaves free. A goal
+that the start's free region (a flood fill) does not hold has no path: the A*, whose steps
+(diagonals only between two free sides) connect the same cells, is not run."""
 
 from __future__ import annotations
 
@@ -72,10 +74,13 @@ def plan(grid: OccupancyGrid, start: Point, goal: Point,
                             f"{START_ESCAPE_M} m")
         begin = escape
         head.append(grid.center(*begin).tolist())
-    try:
-        cells = astar(grid.blocked, begin, grid.cell(gx, gy), abort)
-    except Abandoned:
-        return Plan([], ABANDONED)
+    end = grid.cell(gx, gy)
+    cells = None
+    if grid.region(*begin)[end]:  # else no way: known at once, not after searching all there is
+        try:
+            cells = astar(grid.blocked, begin, end, abort)
+        except Abandoned:
+            return Plan([], ABANDONED)
     if cells is None:
         return Plan([], f"no free way from ({sx:.2f}, {sy:.2f}) to ({gx:.2f}, {gy:.2f}): "
                         f"blocked by {', '.join(repr(n) for n in grid.names) or 'the map edge'}")
