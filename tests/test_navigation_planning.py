@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cambio import messages as m
-from cambio.navigation import Navigator, OccupancyGrid, SimBody, footprints
+from cambio.navigation import Navigator, OccupancyGrid, SimBody, footprints, plan
 from cambio.navigation.avoidance import Sight
 from cambio.navigation.grid import Bounds
 from cambio.navigation.planner import ABANDONED, astar
@@ -241,3 +241,39 @@ def test_the_reachable_region_is_the_connected_free_region():
     assert outcomes == {True, False}  # goals in the start's region and beyond it
     corner = OccupancyGrid(Bounds(0, 0, 1, 1), [], 0.1)
     assert corner.reachable(1e300, -1e300).all()  # clipped into the grid; an empty map is one
+
+
+def test_smoothed_paths_keep_their_clearance_and_shorten_the_cells_walk():
+    """Plans across rooms of random boxes: every leg clear of every box by the inflation
+    (less half a cell's diagonal: a free cell's centre is clear, not all of it), by the box
+    geometry computed here; never longer than the A*'s walk over cell centres."""
+    rng = np.random.default_rng(11)
+    inflation, res = 0.3, 0.05
+    found = 0
+    for trial in range(4):
+        size = 4.0 + 2 * trial
+        boxes = [(rng.uniform(0, size, 2), rng.uniform(0.1, 0.4, 2), rng.uniform(0, np.pi))
+                 for _ in range(int(size * size / 3))]
+        scene = [{"name": f"b{i}", "shape": "box", "size": [*(2 * half), 1.0],
+                  "position": [*centre, -0.5], "orientation_deg": [0, 0, float(np.degrees(yaw))]}
+                 for i, (centre, half, yaw) in enumerate(boxes)]
+        grid = OccupancyGrid(Bounds(0, 0, size, size), footprints(objects_of({"objects": scene})),
+                             inflation, res)
+        free = np.argwhere(~grid.blocked)
+        for _ in range(5):
+            a, b = (grid.center(*free[k]) for k in rng.integers(len(free), size=2))
+            result = plan(grid, a, b)
+            cells = astar(grid.blocked, grid.cell(*a), grid.cell(*b))
+            assert result.found == (cells is not None)
+            if not result.found:
+                continue
+            found += 1
+            path = np.array(result.path)
+            assert np.allclose(path[0], a) and np.allclose(path[-1], b)
+            pts = np.concatenate([np.linspace(p, q, max(2, int(np.linalg.norm(q - p) / 0.01)))
+                                  for p, q in zip(path, path[1:], strict=False)])
+            near = min(np.min(box_distance(pts, c, h, y)) for c, h, y in boxes)
+            assert near >= inflation - res * np.sqrt(0.5) - 1e-9
+            walk = np.array([grid.center(*c) for c in cells])
+            assert result.length <= np.sum(np.linalg.norm(np.diff(walk, axis=0), axis=1)) + 1e-9
+    assert found >= 10

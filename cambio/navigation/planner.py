@@ -167,19 +167,19 @@ def nearest_free(grid: OccupancyGrid, cell: tuple[int, int]) -> tuple[int, int] 
 
 
 def smooth(grid: OccupancyGrid, path: list[list[float]]) -> list[list[float]]:
-    """The path with the waypoints dropped that a free straight leg can skip. First one pass
-    along it (from each kept point the leg stretches for as long as it stays free, and the
-    point before the first it cannot reach is kept), then, over those few points, from each
-    kept one straight to the farthest in free line of sight."""
+    """The path with the waypoints dropped that a free straight leg can skip. First a pass
+    along it: from each kept point a leg straight to the goal when that is free, else to a
+    point as far on as a galloping then halving search finds one free leg to (a handful of
+    checks per kept point, not one per cell); then, over those few points, from each kept one
+    straight to the farthest in free line of sight. Every leg kept has been checked free."""
     if len(path) <= 2:
         return path
-    pulled = [path[0]]
-    for k in range(2, len(path)):
-        if not grid.segment_free(pulled[-1], path[k]):
-            pulled.append(path[k - 1])
-    pulled.append(path[-1])
-    out = [pulled[0]]
-    i = 0
+    last = len(path) - 1
+    pulled, i = [path[0]], 0
+    while i < last:
+        i = last if grid.segment_free(path[i], path[last]) else _farthest_free(grid, path, i)
+        pulled.append(path[i])
+    out, i = [pulled[0]], 0
     while i < len(pulled) - 1:
         j = len(pulled) - 1
         while j > i + 1 and not grid.segment_free(pulled[i], pulled[j]):
@@ -187,3 +187,22 @@ def smooth(grid: OccupancyGrid, path: list[list[float]]) -> list[list[float]]:
         out.append(pulled[j])
         i = j
     return out
+
+
+def _farthest_free(grid: OccupancyGrid, path: list[list[float]], i: int) -> int:
+    """A waypoint after ``i`` (not the last: that leg is not free) that a free leg from
+    ``path[i]`` reaches: ``i + 1`` (its neighbour cell) or further."""
+    good, step = i + 1, 2
+    bad = len(path) - 1
+    while i + step < bad:
+        if not grid.segment_free(path[i], path[i + step]):
+            bad = i + step
+            break
+        good, step = i + step, step * 2
+    while bad - good > 1:
+        mid = (good + bad) // 2
+        if grid.segment_free(path[i], path[mid]):
+            good = mid
+        else:
+            bad = mid
+    return good
