@@ -277,3 +277,24 @@ def test_smoothed_paths_keep_their_clearance_and_shorten_the_cells_walk():
             walk = np.array([grid.center(*c) for c in cells])
             assert result.length <= np.sum(np.linalg.norm(np.diff(walk, axis=0), axis=1)) + 1e-9
     assert found >= 10
+
+
+def test_seen_points_block_the_cells_around_their_own_on_any_part_of_the_map():
+    """block_points against a brute-force disc round each hit cell's centre over the whole
+    map: points in the middle, at every edge and corner, and outside (dropped)."""
+    res, inflation = 0.05, 0.3
+    grid = OccupancyGrid(Bounds(-3.0, -2.0, 5.0, 4.0), [], inflation, res)
+    pts = np.array([[0.0, 0.0], [0.013, 0.02], [-3.0, -2.0], [5.0, 4.0], [-2.99, 3.99],
+                    [4.97, -1.5], [1.0, -2.0], [40.0, 0.0], [np.nan, 1.0], [-1e300, 1e300]])
+    assert grid.block_points(pts, "seen") > 0
+    inside = pts[:7]  # the rest lie outside the map or are not finite
+    hit = np.floor((inside - [-3.0, -2.0]) / res).astype(int)
+    hit = np.clip(hit, 0, np.array(grid.shape) - 1)
+    centres = grid.centers()
+    want = np.zeros(grid.shape, dtype=bool)
+    for i, j in hit:
+        d = np.linalg.norm(centres - grid.center(i, j), axis=-1)
+        want |= d <= inflation + res * np.sqrt(0.5) + 1e-9
+    assert np.array_equal(grid.blocked, want)
+    assert grid.blocker(0.0, 0.0) == "seen" and grid.blocker(2.0, 1.0) is None
+    assert grid.block_points(pts, "seen") == 0  # nothing new

@@ -105,19 +105,25 @@ class OccupancyGrid:
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         keep = ((pts[:, 0] >= self.bounds.xmin) & (pts[:, 0] <= self.bounds.xmax)
                 & (pts[:, 1] >= self.bounds.ymin) & (pts[:, 1] <= self.bounds.ymax))
-        hits = np.zeros(self.shape, dtype=bool)
         ij = self._cells(pts[keep])
-        hits[ij[:, 0], ij[:, 1]] = True
-        hits &= ~self.seen  # a cell hit before has been grown already
+        if len(ij) == 0:
+            return 0
+        radius = (self.inflation + self.resolution * math.sqrt(0.5)) / self.resolution
+        reach = math.floor(radius) + 1  # the window of the map the points can change
+        lo = np.maximum(ij.min(axis=0) - reach, 0)
+        hi = np.minimum(ij.max(axis=0) + reach + 1, self.shape)
+        window = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
+        hits = np.zeros(tuple(hi - lo), dtype=bool)
+        hits[ij[:, 0] - lo[0], ij[:, 1] - lo[1]] = True
+        hits &= ~self.seen[window]  # a cell hit before has been grown already
         if not hits.any():
             return 0
-        grown = _dilate(hits, (self.inflation + self.resolution * math.sqrt(0.5))
-                        / self.resolution)
-        self.seen |= hits
-        new = grown & (self.owner < 0)
+        self.seen[window] |= hits
+        owner = self.owner[window]  # a view: written through
+        new = _dilate(hits, radius) & (owner < 0)
         if name not in self.names:
             self.names.append(name)
-        self.owner[new] = self.names.index(name)
+        owner[new] = self.names.index(name)
         return int(new.sum())
 
     def cell(self, x: float, y: float, clip: bool = False) -> tuple[int, int]:
