@@ -225,7 +225,7 @@ class Navigator:
         self.goal_point = [float(target[0]), float(target[1])]
         out.append(self._state(NavigationPhase.PLANNING, f"planning a path to "
                                                          f"{_xy(self.goal_point)}"))
-        return out + self._start(s, now, target)
+        return out + self._submit(s, now, target[2], None)
 
     def _resolve(self, goal: m.NavigationGoal, s: WalkerState
                  ) -> tuple[tuple[float, float, float | None], str]:
@@ -291,9 +291,6 @@ class Navigator:
         escape = nearest_free(self.work, cell)
         return (s.x, s.y) if escape is None else tuple(self.work.center(*escape))
 
-    def _start(self, s: WalkerState, now: float, target: tuple) -> list[m.NavigationState]:
-        return self._submit(s, now, target[2], None)
-
     # --- plans in flight ----------------------------------------------------------------
 
     def _supersede(self) -> None:
@@ -350,10 +347,13 @@ class Navigator:
         is left (``no_path`` for a goal whose first plan was still running)."""
         if not self.active or self.goal_point is None:
             return []
-        job = self._job
-        walking = self.follower is not None
-        yaw = self.follower.yaw if walking else job.yaw if job is not None else None
-        again = why if walking or (job is not None and job.why is not None) else None
+        f, job = self.follower, self._job
+        again: str | None
+        if f is not None:
+            yaw, again = f.yaw, why
+        else:  # the first plan still running: planned again as a first plan
+            assert job is not None
+            yaw, again = job.yaw, job.why
         out = [self._state(NavigationPhase.PLANNING, why, s)]
         return out + self._submit(s, now, yaw, again)
 
