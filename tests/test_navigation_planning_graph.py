@@ -122,7 +122,7 @@ def check_flowing(gaps: np.ndarray, seconds: float) -> None:
     assert np.max(gaps) <= MAX_GAP_S, np.sort(gaps)[-5:]
 
 
-def test_slow_plans_leave_the_odometry_flowing_and_a_newer_goal_wins(tmp_path):
+def test_slow_plans_leave_the_odometry_flowing_and_a_newer_goal_wins():
     launch = REPO_ROOT / "launch" / "navigation.yaml"
     with launched(launch, {"body_start": "[0.0, 0.0, 0.0]", "rate_hz": RATE_HZ,
                            "max_speed": MAX_SPEED}) as graph:
