@@ -12,6 +12,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 
+import cv2
 import numpy as np
 
 from .footprint import Footprint, Point
@@ -104,19 +105,25 @@ class OccupancyGrid:
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         keep = ((pts[:, 0] >= self.bounds.xmin) & (pts[:, 0] <= self.bounds.xmax)
                 & (pts[:, 1] >= self.bounds.ymin) & (pts[:, 1] <= self.bounds.ymax))
-        hits = np.zeros(self.shape, dtype=bool)
         ij = self._cells(pts[keep])
-        hits[ij[:, 0], ij[:, 1]] = True
-        hits &= ~self.seen  # a cell hit before has been grown already
+        if len(ij) == 0:
+            return 0
+        radius = (self.inflation + self.resolution * math.sqrt(0.5)) / self.resolution
+        reach = math.floor(radius) + 1  # the window of the map the points can change
+        lo = np.maximum(ij.min(axis=0) - reach, 0)
+        hi = np.minimum(ij.max(axis=0) + reach + 1, self.shape)
+        window = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
+        hits = np.zeros(tuple(hi - lo), dtype=bool)
+        hits[ij[:, 0] - lo[0], ij[:, 1] - lo[1]] = True
+        hits &= ~self.seen[window]  # a cell hit before has been grown already
         if not hits.any():
             return 0
-        grown = _dilate(hits, (self.inflation + self.resolution * math.sqrt(0.5))
-                        / self.resolution)
-        self.seen |= hits
-        new = grown & (self.owner < 0)
+        self.seen[window] |= hits
+        owner = self.owner[window]  # a view: written through
+        new = _dilate(hits, radius) & (owner < 0)
         if name not in self.names:
             self.names.append(name)
-        self.owner[new] = self.names.index(name)
+        owner[new] = self.names.index(name)
         return int(new.sum())
 
     def cell(self, x: float, y: float, clip: bool = False) -> tuple[int, int]:
@@ -150,24 +157,23 @@ class OccupancyGrid:
         n = max(2, math.ceil(np.linalg.norm(b - a) / (self.resolution / 4.0)) + 1)
         pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
         ij = self._cells(pts)
-        return not bool(self.blocked[ij[:, 0], ij[:, 1]].any())
+        return not bool((self.owner[ij[:, 0], ij[:, 1]] >= 0).any())
 
     def reachable(self, x: float, y: float) -> np.ndarray:
         """The free cells connected (4-neighbours) to the cell of (x, y): a bool mask (all
         False when that cell is blocked)."""
-        free = ~self.blocked
+        return self.region(*self.cell(x, y, clip=True))
+
+    def region(self, i: int, j: int) -> np.ndarray:
+        """The free cells connected (4-neighbours) to cell (i, j): a bool mask (all False
+        when it is blocked). One flood fill (OpenCV's, in C: milliseconds on any map)."""
+        free = (self.owner < 0).astype(np.uint8)
         out = np.zeros(self.shape, dtype=bool)
-        out[self.cell(x, y, clip=True)] = free[self.cell(x, y, clip=True)]
-        while True:
-            grown = out.copy()
-            grown[1:] |= out[:-1]
-            grown[:-1] |= out[1:]
-            grown[:, 1:] |= out[:, :-1]
-            grown[:, :-1] |= out[:, 1:]
-            grown &= free
-            if np.array_equal(grown, out):
-                return out
-            out = grown
+        if not free[i, j]:
+            return out
+        mask = np.zeros((self.shape[0] + 2, self.shape[1] + 2), dtype=np.uint8)
+        cv2.floodFill(free, mask, (j, i), 1, 0, 0, 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
+        return mask[1:-1, 1:-1].astype(bool)
 
     def copy(self) -> OccupancyGrid:
         out = object.__new__(OccupancyGrid)
