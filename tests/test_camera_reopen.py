@@ -567,9 +567,10 @@ def test_an_unplugged_camera_reconnects_and_streams_again(replugged):
     fresh = [img for img in lefts if img.header.stamp > plugged]
     assert len(fresh) >= 0.5 * RATE_HZ  # 1.5 s at 20 Hz, some lost to a busy machine
     for these, others in ((lefts, rights), (rights, lefts)):
-        # one of the first may be lost to a subscriber still connecting
+        # one of the first may be lost to a subscriber still connecting, and the last pair's
+        # second image to the end of the run (the node publishes left, then right)
         partners = [min(abs(a.header.stamp - b.header.stamp) for b in others) for a in these]
-        assert sum(p > 0.02 for p in partners[1:]) == 0 and len(these) >= len(others) - 1
+        assert sum(p > 0.02 for p in partners[1:-1]) == 0 and len(these) >= len(others) - 1
     for img in lefts + rights:
         truth = footage.optical(footage.trajectory(img.header.stamp - got["start"],
                                                    TRAJECTORY_S))
