@@ -51,7 +51,6 @@ from cambio.render.scene import load_scene
 from cambio.vision.features import LAYOUT, features
 from cambio.vision.fovea import binocular_fovea
 from cambio.vision.saliency import saliency, saliency_message
-from cambio.vision.target import window_pixel
 
 STEP_S = 2.0
 PARAMS = {"camera": "left", "look_tol_deg": 0.5, "inhibition_radius_m": 0.5,
@@ -87,15 +86,10 @@ class World:
         return (m.Image(header=m.Header(stamp=self.clock), camera=cam, image=colour),
                 depth, ids)
 
-    def resolve(self, pixel: tuple[float, float], radius_px: float = 0.0
-                ) -> tuple[np.ndarray | None, str]:
-        """The world point and object name at a left-eye pixel, or on the nearest surface of
-        the window of ``radius_px`` around it (perception's Z-buffer path)."""
+    def resolve(self, pixel: tuple[float, float]) -> tuple[np.ndarray | None, str]:
+        """The world point and object name at a left-eye pixel (perception's Z-buffer path)."""
         _, depth, ids = self.view()
         try:
-            if radius_px > 0.0:
-                iu, iv = window_pixel(pixel[0], pixel[1], radius_px, depth, self.cams["left"])
-                pixel = (iu + 0.5, iv + 0.5)
             point = pick(pixel[0], pixel[1], depth, self.cams["left"])
         except PickError:
             return None, ""
@@ -141,7 +135,7 @@ def step(world: World, attending: Attending, memory: AssociativeMemory
         choice = attending.next_choice(memory, world.clock)
         if choice is None:
             return None
-        point, name = world.resolve(choice.pixel, choice.radius_px)
+        point, name = world.resolve(choice.pixel)
         world.clock += 0.1
         if point is None or not world.fixate(point):
             attending.on_answer(state("no_surface", world.clock), world.clock)

@@ -194,13 +194,10 @@ class AttentionRequest(Message):
     object's name). ``request_id`` is echoed by every answer. ``revision``: the oldest world
     revision (:attr:`Scene.revision`) whose frames may answer it, for a requester that knows
     the world changed (0: the latest revision the resolver has seen when the request
-    arrives). ``pixel_radius`` (pixels, 0 … 64): for a pixel request that names a region
-    rather than one pixel (a saliency map's cell), the half-side of that window around
-    ``pixel``: the request resolves on the nearest surface the window shows (0: the pixel
-    itself; the Z-buffer path only, the disparity path looks along the ray through ``pixel``)."""
+    arrives)."""
 
     SCHEMA = "cambio/AttentionRequest"
-    VERSION = 3
+    VERSION = 2
     header: Header = field(default_factory=_header)
     kind: str
     request_id: int = 0
@@ -209,7 +206,6 @@ class AttentionRequest(Message):
     world: list[float] | None = None
     object: str = ""
     revision: int = 0
-    pixel_radius: float = 0.0
 
 
 @register

@@ -21,8 +21,7 @@ Modes (parameter ``mode``):
 - ``saliency`` (bottom-up attention): looks at the most salient point of the latest saliency
   map of ``camera``'s image (``/perception/saliency``), then the next, with inhibition of
   return in world coordinates (``inhibition_angle_deg``, ``inhibition_radius_m``,
-  ``inhibition_s``), by pixel requests for the map's cells (``pixel_radius``: resolved on the
-  nearest surface a cell shows): from images and depth alone, never ``/env/scene``
+  ``inhibition_s``), by pixel requests: from images and depth alone, never ``/env/scene``
   (:mod:`cambio.decision.attention`). Each fixation is recognized (or learned) as in the
   other modes, a new object under the name perception gives the fixated surface, else
   ``object_N``.
@@ -427,7 +426,7 @@ class DecisionNode(Node):
         self.current = f"pixel ({choice.pixel[0]:.0f}, {choice.pixel[1]:.0f}) of {choice.camera}"
         self.publish(topics.ATTENTION_REQUEST, m.AttentionRequest(
             kind="pixel", camera=choice.camera, pixel=list(choice.pixel),
-            pixel_radius=choice.radius_px, request_id=self.request_id))
+            request_id=self.request_id))
         self.waiting_since = now
 
     def _publish_search(self, results: list[m.SearchResult]) -> None:

@@ -3,7 +3,6 @@ world frame and its decay, the choice of the next pixel, search weighting and ou
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -111,11 +110,7 @@ def test_choose_takes_the_most_salient_peak_not_inhibited() -> None:
     uv = project(places, cam)
     msg = saliency(cam, [[*uv[0], 1.0], [*uv[1], 0.7], [*uv[2], 0.4]])
     ior = InhibitionOfReturn(0.1, 20.0)
-    first = choose(msg, ior, 0.0)
-    assert first.pixel == pytest.approx(tuple(uv[0]))
-    # the request names the peak's whole map cell: its centre and half its side
-    assert first.radius_px == 2.0
-    assert choose(dataclasses.replace(msg, cell_px=8.0), ior, 0.0).radius_px == 4.0
+    assert choose(msg, ior, 0.0).pixel == pytest.approx(tuple(uv[0]))
     ior.add(places[0], 0.0)
     second = choose(msg, ior, 1.0)
     assert second.pixel == pytest.approx(tuple(uv[1])) and second.score == pytest.approx(0.7)

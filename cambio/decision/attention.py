@@ -20,11 +20,6 @@ disparity), so nothing here needs to know the scene.
 - **Saliency**: the next place is the peak of highest saliency × inhibition factor, on a map
   of an image taken after the last fixation with the camera on it (its optical axis within a
   tolerance of the fixated point): a map of an older image would name pixels of another view.
-  The request names the peak's map cell (its centre and half-side), which perception resolves
-  on the nearest surface the cell shows: a peak on an occluding edge (the table's front edge
-  over the dark floor under it) is the occluder's, as its window features are; its centre
-  pixel alone would fall behind the edge about half the time, on a surface whose fovea looks
-  like the occluder's.
 - **Search** (:func:`similarity`): each peak's saliency is also weighted by how much the
   features of the window there resemble the label's stored patterns, raised to a power
   (``similarity_power``): the activation of :mod:`cambio.decision.memory` on the entries that
@@ -216,14 +211,11 @@ class Search:
 
 @dataclasses.dataclass(frozen=True)
 class Choice:
-    """A place chosen to look at: the ``pixel`` [u, v] of ``camera`` (the centre of a map
-    cell), the half-side of that cell (``radius_px``, pixels: the request resolves on the
-    nearest surface the cell shows), its ray (``origin``, unit ``direction``, world frame) and
-    its score."""
+    """A place chosen to look at: the ``pixel`` [u, v] of ``camera``, its ray (``origin``,
+    unit ``direction``, world frame) and its score."""
 
     camera: str
     pixel: tuple[float, float]
-    radius_px: float
     origin: np.ndarray
     direction: np.ndarray
     score: float
@@ -243,8 +235,8 @@ def choose(msg: m.Saliency, inhibition: InhibitionOfReturn, now: float,
     best = int(np.argmax(score))
     if not score[best] > 0.0:
         return None
-    return Choice(msg.camera.name, (float(peaks[best, 0]), float(peaks[best, 1])),
-                  0.5 * float(msg.cell_px), origin, dirs[best], float(score[best]))
+    return Choice(msg.camera.name, (float(peaks[best, 0]), float(peaks[best, 1])), origin,
+                  dirs[best], float(score[best]))
 
 
 ATTENTION_MODES = ("saliency", "search")

@@ -267,7 +267,7 @@ class Resolver:
         if req.kind == "pixel":
             _check_camera(req.camera)
             return resolve_pixel(req.camera, req.pixel, self.depths, self._now, age, self.scene,
-                                 self._revision, req.pixel_radius)
+                                 self._revision)
         if req.kind == "object":
             try:
                 point, camera = resolve_object(req.object, self.scene, self.depths,

@@ -2,10 +2,7 @@
 
 - ``pixel``: the pixel of a named camera, unprojected with that camera's latest depth image
   and pose (:func:`cambio.camera.pick`, the ``glReadPixels`` + ``gluUnProject`` of the thesis);
-  the object-identity image of the same render pass names the object the point lies on. A
-  request with a window (``pixel_radius``, e.g. a saliency map's cell) resolves on the
-  nearest surface the window shows (:func:`window_pixel`): a window across an occluding edge
-  belongs to the occluder, never to what lies behind it.
+  the object-identity image of the same render pass names the object the point lies on.
 - ``world``: a world point (m) passes through.
 - ``object``: the pixels that really show the object, from each camera's object-identity
   image (the renderer writes every pixel's object id with its colour and depth, the false
@@ -38,14 +35,6 @@ import numpy as np
 from cambio import messages as m
 from cambio.camera import PickError, pick, to_optical, unproject
 
-NEAR_SURFACE_REL = 0.05
-"""Within a pixel request's window, the pixels whose depth exceeds the smallest there by at most
-this fraction of it show the nearest surface (a slanted plane changes its depth by far less
-across a few pixels; an occluding edge, such as a table's front edge over the floor, by far
-more)."""
-MAX_PIXEL_RADIUS = 64.0
-"""The largest window a pixel request may give (pixels)."""
-
 
 class TargetError(ValueError):
     """A request that resolves to no world point; ``phase`` is ``no_surface`` or ``invalid``.
@@ -74,81 +63,23 @@ def fresh_depth(depths: Mapping[str, m.Depth], camera: str, now: float,
 
 def resolve_pixel(camera: str, pixel: Sequence[float] | None, depths: Mapping[str, m.Depth],
                   now: float, max_age_s: float, scene: m.Scene | None = None,
-                  revision: int = 0, radius_px: float = 0.0) -> tuple[np.ndarray, str]:
+                  revision: int = 0) -> tuple[np.ndarray, str]:
     """(world point (m), name of the object it lies on) of ``pixel`` = [u, v] of ``camera``
-    from its latest depth image, of world ``revision`` or later; with ``radius_px`` > 0, of
-    the pixel of that window on the nearest surface (:func:`window_pixel`). The name is ''
-    for a depth image without an object-identity image."""
+    from its latest depth image, of world ``revision`` or later. The name is '' for a depth
+    image without an object-identity image."""
     if pixel is None or len(pixel) != 2 or not all(math.isfinite(x) for x in pixel):
         raise TargetError("invalid", f"a pixel request needs two finite numbers [u, v], "
                                      f"got {pixel!r}")
-    if not (math.isfinite(radius_px) and 0.0 <= radius_px <= MAX_PIXEL_RADIUS):
-        raise TargetError("invalid", f"a pixel request's window (pixel_radius) must be 0 … "
-                                     f"{MAX_PIXEL_RADIUS:g} pixels, got {radius_px!r}")
     depth = fresh_depth(depths, camera, now, max_age_s)
     check_frame(depth, scene, revision)
     try:
-        u, v = float(pixel[0]), float(pixel[1])
-        if radius_px > 0.0:
-            iu, iv = window_pixel(u, v, radius_px, depth.depth, depth.camera)
-            u, v = iu + 0.5, iv + 0.5
-        point = pick(u, v, depth.depth, depth.camera)
-        return point, name_at(depth, scene, math.floor(u), math.floor(v))
+        point = pick(float(pixel[0]), float(pixel[1]), depth.depth, depth.camera)
+        return point, name_at(depth, scene, math.floor(pixel[0]), math.floor(pixel[1]))
     except PickError as exc:
         raise TargetError("no_surface" if exc.kind == "background" else "invalid",
                           str(exc)) from None
     except ValueError as exc:
         raise TargetError("invalid", str(exc)) from None
-
-
-def window_pixel(u: float, v: float, radius_px: float, depth_image: np.ndarray,
-                 camera: m.CameraInfo) -> tuple[int, int]:
-    """The pixel (column, row) that a request for the window of ``radius_px`` around the image
-    point (u, v) resolves on: of the window's pixels (those whose centres lie within
-    ``radius_px`` of (u, v) in both axes, and the pixel containing (u, v); inside the image)
-    that show the nearest surface (depth within :data:`NEAR_SURFACE_REL` of the smallest),
-    the one with most such pixels among its eight neighbours (the surface's inside rather
-    than its rim; past the image's border the surface counts as going on), then the one
-    nearest (u, v).
-
-    Raises :class:`cambio.camera.PickError` when (u, v) is outside the image or the whole
-    window shows background, and ValueError when the depth image does not match the camera."""
-    h, w = camera.height, camera.width
-    if depth_image.shape != (h, w):
-        raise ValueError(f"camera {camera.name!r}: depth image is {depth_image.shape}, "
-                         f"expected ({h}, {w})")
-    iu, iv = math.floor(u), math.floor(v)
-    if not (0 <= iu < w and 0 <= iv < h):
-        raise PickError("outside", f"camera {camera.name!r}: pixel ({u}, {v}) is outside the "
-                                   f"{w}×{h} image")
-    c0 = max(min(math.ceil(u - radius_px - 0.5), iu), 0)
-    c1 = min(max(math.floor(u + radius_px - 0.5), iu), w - 1)
-    r0 = max(min(math.ceil(v - radius_px - 0.5), iv), 0)
-    r1 = min(max(math.floor(v + radius_px - 0.5), iv), h - 1)
-    z = depth_image[r0:r1 + 1, c0:c1 + 1].astype(float)
-    shown = np.isfinite(z) & (z > 0.0)
-    if not shown.any():
-        raise PickError("background", f"camera {camera.name!r}: the pixels within "
-                                      f"{radius_px:g} of ({u}, {v}) show background (no surface)")
-    nearest = float(z[shown].min())
-
-    def on_nearest(depths: np.ndarray) -> np.ndarray:
-        return np.isfinite(depths) & (np.abs(depths - nearest) <= NEAR_SURFACE_REL * nearest)
-
-    near = on_nearest(z)
-    # the neighbours, one pixel beyond the window too; past the image's border the surface
-    # is taken to go on (the border is no rim of it)
-    around = np.ones((z.shape[0] + 2, z.shape[1] + 2), dtype=bool)
-    e0, e1, f0, f1 = max(r0 - 1, 0), min(r1 + 1, h - 1), max(c0 - 1, 0), min(c1 + 1, w - 1)
-    around[e0 - r0 + 1:e1 - r0 + 2, f0 - c0 + 1:f1 - c0 + 2] = on_nearest(
-        depth_image[e0:e1 + 1, f0:f1 + 1].astype(float))
-    rows, cols = near.shape
-    support = sum(around[1 + dr:1 + dr + rows, 1 + dc:1 + dc + cols].astype(int)
-                  for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc)
-    vv, uu = np.nonzero(near)
-    off = np.hypot(c0 + uu + 0.5 - u, r0 + vv + 0.5 - v)
-    best = np.lexsort((off, -support[vv, uu]))[0]
-    return c0 + int(uu[best]), r0 + int(vv[best])
 
 
 def resolve_world(world: Sequence[float] | None) -> np.ndarray:
