@@ -18,6 +18,7 @@ from cambio.cameras.sources import Frame, Source, SourceError
 from cambio.messages import topics
 from cambio.runtime import GraphClient
 from tests.support import footage
+from tests.support.camera_node import camera_node, spin_with_joints
 from tests.support.graph import HandGraph
 
 FPS, FRAMES = 10.0, 20
@@ -160,45 +161,23 @@ def test_a_live_camera_that_stops_delivering_is_a_fault_with_reopening_off(tmp_p
     """The node in this process, its cameras replaced by ones that stop after 10 frames, and
     ``reopen_s`` = 0: a fault after ``stall_s``, naming the source, and the node goes on
     (state still sent). (Reopening, on by default: tests/test_camera_reopen.py.)"""
-    from cambio.nodes import camera as camera_node
-    from cambio.runtime import Registry
-    from cambio.scenario.graph import free_endpoint
-
-    monkeypatch.setattr(camera_node, "open_source", lambda spec, *a: _LiveCamera(spec, 10))
-    calibration = tmp_path / "stereo.yaml"
-    footage.calibration().save(calibration)
-    master = free_endpoint()
-    registry = Registry(master)
-    registry.start()
-    node = camera_node.CameraNode("camera", master=master, params={
-        "left": "0", "right": "1", "calibration": str(calibration), "stall_s": 0.3,
-        "reopen_s": 0.0})
     states: list[m.CameraState] = []
-    try:
-        node.start()
-        with GraphClient(master=master) as c:
-            c.subscribe(topics.CAMERA_STATE, m.CameraState, states.append)
-            deadline = time.monotonic() + 10.0
-            while time.monotonic() < deadline and not any(s.phase == "fault" for s in states):
-                c.publish(topics.JOINT_STATES, m.JointState(
-                    header=m.Header(stamp=time.time()), name=list(m.JOINT_NAMES),
-                    position=[0.0] * 5, velocity=[0.0] * 5))
-                node.spin_once(0.005)
-                c.spin_once(0.005)
-            fault = next(s for s in states if s.phase == "fault")
-            assert "source '0' (left): no frame for" in fault.reason
-            assert "limit stall_s = 0.3 s" in fault.reason
-            assert fault.pairs >= 5 and "streaming" in [s.phase for s in states]
-            count = len(states)
-            end = time.monotonic() + 1.2  # the state goes out once a second
-            while time.monotonic() < end:
-                node.spin_once(0.01)
-                c.spin_once(0.01)
-            assert len(states) > count and states[-1].phase == "fault"
-            assert "reconnecting" not in [s.phase for s in states]
-    finally:
-        node.close()
-        registry.stop()
+    with camera_node(tmp_path, monkeypatch, lambda spec, *a: _LiveCamera(spec, 10),
+                     stall_s=0.3, reopen_s=0.0) as (node, master), \
+            GraphClient(master=master) as c:
+        c.subscribe(topics.CAMERA_STATE, m.CameraState, states.append)
+        spin_with_joints(node, c, lambda: any(s.phase == "fault" for s in states), 10.0)
+        fault = next(s for s in states if s.phase == "fault")
+        assert "source '0' (left): no frame for" in fault.reason
+        assert "limit stall_s = 0.3 s" in fault.reason
+        assert fault.pairs >= 5 and "streaming" in [s.phase for s in states]
+        count = len(states)
+        end = time.monotonic() + 1.2  # the state goes out once a second
+        while time.monotonic() < end:
+            node.spin_once(0.01)
+            c.spin_once(0.01)
+        assert len(states) > count and states[-1].phase == "fault"
+        assert "reconnecting" not in [s.phase for s in states]
 
 
 def test_a_camera_node_without_a_calibration_stops_with_the_reason(tmp_path, caplog):

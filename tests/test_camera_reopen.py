@@ -22,6 +22,7 @@ from cambio.cameras.stamping import Pairer, Stamped
 from cambio.messages import topics
 from cambio.runtime import GraphClient
 from tests.support import footage
+from tests.support.camera_node import camera_node, spin_with_joints
 from tests.support.graph import HandGraph
 
 # --- the schedule --------------------------------------------------------------------------
@@ -174,47 +175,23 @@ def test_a_hung_camera_is_given_up_reopened_with_backoff_and_its_late_frame_disc
     ``reconnecting`` (not a fault), two failed opens later (0.1 s, then 0.2 s, then 0.25 s
     apart: the backoff) a new camera streams; the hung read's late frame is never published,
     and its source is closed only once that read returned. Logged once each way."""
-    from cambio.nodes import camera as camera_node
-    from cambio.runtime import Registry
-    from cambio.scenario.graph import free_endpoint
-
     caplog.set_level(logging.INFO)
     head = _Head()
-    monkeypatch.setattr(camera_node, "open_source", head.open)
-    calibration = tmp_path / "stereo.yaml"
-    footage.calibration().save(calibration)
-    master = free_endpoint()
-    registry = Registry(master)
-    registry.start()
-    node = camera_node.CameraNode("camera", master=master, params={
-        "left": "0", "right": "1", "calibration": str(calibration), "stall_s": 0.2,
-        "reopen_s": 0.1, "reopen_max_s": 0.25})
     states: list[m.CameraState] = []
     images: list[m.Image] = []
     logs: list[m.Log] = []
-    try:
-        node.start()
-        with GraphClient(master=master) as c:
-            c.subscribe(topics.CAMERA_STATE, m.CameraState, states.append)
-            c.subscribe(topics.image_topic("left"), m.Image, images.append)
-            c.subscribe(topics.LOG, m.Log, logs.append)
-            first = head.cameras["0"][0]
-            deadline = time.monotonic() + 15.0
-            while time.monotonic() < deadline and not (first.released.is_set()
-                                                       and len(images) > 60):
-                c.publish(topics.JOINT_STATES, m.JointState(
-                    header=m.Header(stamp=time.time()), name=list(m.JOINT_NAMES),
-                    position=[0.0] * 5, velocity=[0.0] * 5))
-                node.spin_once(0.005)
-                c.spin_once(0.005)
-            # a few more polls: the late frame, had it been queued, would go out now
-            end = time.monotonic() + 0.2
-            while time.monotonic() < end:
-                node.spin_once(0.005)
-                c.spin_once(0.005)
-    finally:
-        node.close()
-        registry.stop()
+    with camera_node(tmp_path, monkeypatch, head.open, stall_s=0.2, reopen_s=0.1,
+                     reopen_max_s=0.25) as (node, master), GraphClient(master=master) as c:
+        c.subscribe(topics.CAMERA_STATE, m.CameraState, states.append)
+        c.subscribe(topics.image_topic("left"), m.Image, images.append)
+        c.subscribe(topics.LOG, m.Log, logs.append)
+        first = head.cameras["0"][0]
+        spin_with_joints(node, c, lambda: first.released.is_set() and len(images) > 60, 15.0)
+        # a few more polls: the late frame, had it been queued, would go out now
+        end = time.monotonic() + 0.2
+        while time.monotonic() < end:
+            node.spin_once(0.005)
+            c.spin_once(0.005)
     phases = [s.phase for s in states]
     assert "fault" not in phases
     drop = phases.index("reconnecting")
@@ -293,9 +270,7 @@ def test_threads_left_in_hung_reads_are_bounded(tmp_path, monkeypatch):
     """Cameras whose every read hangs: each attempt is given up after ``stall_s`` (its thread
     left in the read), but no more than MAX_STRANDED threads are left so; the next attempt
     waits (and says so) until one returns."""
-    from cambio.nodes import camera as camera_node
-    from cambio.runtime import Registry
-    from cambio.scenario.graph import free_endpoint
+    from cambio.nodes import camera as camera_nodes
 
     opened: list[_Stuck] = []
 
@@ -303,38 +278,28 @@ def test_threads_left_in_hung_reads_are_bounded(tmp_path, monkeypatch):
         opened.append(_Stuck(spec))
         return opened[-1]
 
-    monkeypatch.setattr(camera_node, "open_source", stuck)
-    monkeypatch.setattr(camera_node, "STARTUP_GRACE_S", 0.0)
-    calibration = tmp_path / "stereo.yaml"
-    footage.calibration().save(calibration)
-    master = free_endpoint()
-    registry = Registry(master)
-    registry.start()
-    node = camera_node.CameraNode("camera", master=master, params={
-        "left": "0", "right": "1", "calibration": str(calibration), "stall_s": 0.05,
-        "reopen_s": 0.01, "reopen_max_s": 0.02})
+    monkeypatch.setattr(camera_nodes, "STARTUP_GRACE_S", 0.0)
+    with camera_node(tmp_path, monkeypatch, stuck, stall_s=0.05, reopen_s=0.01,
+                     reopen_max_s=0.02) as (node, _):
+        try:
+            def spin(seconds: float) -> None:
+                end = time.monotonic() + seconds
+                while time.monotonic() < end:
+                    node.spin_once(0.005)
 
-    def spin(seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            node.spin_once(0.005)
-
-    try:
-        node.start()
-        spin(0.8)  # many times the 0.07 s an attempt takes to be given up
-        left = [src for src in opened if src.spec == "0"]
-        assert len(left) == camera_node.MAX_STRANDED  # the first open, then the attempts
-        assert "waiting for one of its 3 capture threads blocked in the driver to return" \
-            in node._reason
-        left[0].unstick.set()  # one hung read returns: its thread goes, a new attempt starts
-        spin(0.3)
-        assert len([src for src in opened if src.spec == "0"]) == camera_node.MAX_STRANDED + 1
-        assert node._phase == "reconnecting"
-    finally:
-        for src in opened:
-            src.unstick.set()
-        node.close()
-        registry.stop()
+            spin(0.8)  # many times the 0.07 s an attempt takes to be given up
+            left = [src for src in opened if src.spec == "0"]
+            assert len(left) == camera_nodes.MAX_STRANDED  # the first open, then the attempts
+            assert "waiting for one of its 3 capture threads blocked in the driver to return" \
+                in node._reason
+            left[0].unstick.set()  # one hung read returns: its thread goes, a new attempt starts
+            spin(0.3)
+            assert len([src for src in opened if src.spec == "0"]) == \
+                camera_nodes.MAX_STRANDED + 1
+            assert node._phase == "reconnecting"
+        finally:  # before the node closes: it would wait for each hung read
+            for src in opened:
+                src.unstick.set()
 
 
 @pytest.mark.parametrize(("name", "value"), [
@@ -371,10 +336,10 @@ def test_a_longest_wait_shorter_than_the_first_is_refused_at_start_and_live(tmp_
                        in r.getMessage() for r in caplog.records)
         finally:
             node.close()
-        from cambio.nodes import camera as camera_node
+        from cambio.nodes import camera as camera_nodes
 
         with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(camera_node, "open_source", head.open)
+            mp.setattr(camera_nodes, "open_source", head.open)
             node = CameraNode("camera", master=master, params={
                 "left": "1", "right": "1", "calibration": str(calibration)})
             try:
