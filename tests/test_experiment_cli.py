@@ -16,6 +16,7 @@ import pytest
 from cambio.cli.main import main
 from cambio.experiment.figures import image_variance
 from cambio.render import load_scene
+from tests.support import thesis_head
 
 pytestmark = pytest.mark.processes
 
@@ -48,28 +49,10 @@ def report(tmp_path_factory) -> tuple[Path, dict]:
     return out, json.loads((out / "results.json").read_text())
 
 
-def rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-
-
-def ry(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
-
-
 def eye_errors_deg(joints_deg: dict, point) -> dict[str, float]:
-    """Each eye's angle (deg) to ``point`` for the thesis head (eyes on the neck pivot at
-    y = ±10 units), the world_T_eye chain of cambio.kinematics.head written out here."""
-    q = {k: math.radians(v) for k, v in joints_deg.items()}
-    tilt = rz(q["neck_pan"]) @ ry(-q["neck_tilt"]) @ ry(-q["eye_tilt"])
-    out = {}
-    for eye, y in (("left", 10 * U), ("right", -10 * U)):
-        centre = tilt @ np.array([0.0, y, 0.0])
-        axis = tilt @ rz(q[f"{eye}_eye_pan"]) @ np.array([1.0, 0.0, 0.0])
-        d = np.asarray(point, dtype=float) - centre
-        out[eye] = math.degrees(math.atan2(np.linalg.norm(np.cross(d, axis)), d @ axis))
-    return out
+    """Each eye's angle (deg) to ``point`` for the thesis head at ``joints_deg``."""
+    return thesis_head.eye_errors_deg([math.radians(joints_deg[name]) for name in (
+        "neck_pan", "neck_tilt", "eye_tilt", "left_eye_pan", "right_eye_pan")], point)
 
 
 def check_order(moved: list[str]) -> None:

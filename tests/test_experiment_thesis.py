@@ -15,39 +15,11 @@ from cambio.experiment import scenes, thesis
 from cambio.experiment.rows import thesis_joints_deg
 from cambio.experiment.run import start_order
 from cambio.kinematics import JOINT_NAMES, HeadDescription
+from tests.support.thesis_head import eye_errors_deg
 
 HEAD = HeadDescription.load(scenes.head_path())
 U = thesis.UNIT_M
 ROWS = {(exp, r.step): r for exp, rows in thesis.TABLES.items() for r in rows}
-
-
-def rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-
-
-def ry(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
-
-
-def eye_axes(q):
-    """Per eye (centre, axis) of the thesis head (eyes on the neck pivot, ±10 units in y),
-    the world_T_eye chain of cambio.kinematics.head written out here."""
-    neck_pan, neck_tilt, eye_tilt, left, right = q
-    r_tilt = rz(neck_pan) @ ry(-neck_tilt) @ ry(-eye_tilt)
-    out = {}
-    for eye, y, pan in (("left", 10 * U, left), ("right", -10 * U, right)):
-        out[eye] = (r_tilt @ np.array([0.0, y, 0.0]), r_tilt @ rz(pan) @ np.array([1.0, 0, 0]))
-    return out
-
-
-def eye_errors_deg(q, point):
-    out = {}
-    for eye, (c, axis) in eye_axes(q).items():
-        d = np.asarray(point) - c
-        out[eye] = math.degrees(math.atan2(np.linalg.norm(np.cross(d, axis)), d @ axis))
-    return out
 
 
 def world(p):  # thesis (X right, Y up, Z to the viewer) -> REP 103, written out again
