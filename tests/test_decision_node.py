@@ -180,6 +180,9 @@ def test_a_live_switch_to_the_meeting_then_meeting_mode_looks_at_each_new_partic
                         lambda x, n=name: events.append((n, x)))
         first = c.wait_for(topics.SCENE, timeout=30)
         assert [o.name for o in first.objects if o.shape == "avatar"] == ["bob"]
+        # the scene can come before decision has registered (a cold start on a busy
+        # machine): a request to it needs it registered
+        graph.wait_for_nodes({"environment", "decision"}, timeout=30)
         assert c.node_request("environment", {"op": "set_param", "name": "scene",
                                               "value": "meeting"}) == {"value": "meeting"}
         c.wait_for(topics.SCENE, lambda s: {o.name for o in s.objects
