@@ -70,6 +70,7 @@ def graph(tmp_path_factory):
             client.subscribe(topic, kind)
         client.wait_for_subscribers(topics.ATTENTION_REQUEST, timeout=20)
         client.wait_for(topics.depth_topic("left"), timeout=20, msg_type=m.Depth)
+        g.wait_for_nodes({"walker", "control"}, timeout=30)  # the tests set their parameters
         try:
             yield g, client
         except (TimeoutError, AssertionError) as exc:
