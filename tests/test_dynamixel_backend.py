@@ -16,34 +16,26 @@ import time
 import dynamixel_sdk as sdk
 import numpy as np
 import pytest
-import yaml
 
 from cambio.control import HardwareError
 from cambio.hardware.dynamixel import config as cfg
 from cambio.hardware.dynamixel import protocol as p
-from cambio.hardware.dynamixel.backend import DynamixelBackend, default_config_path
+from cambio.hardware.dynamixel.backend import SAFE_READ_PERIOD_S, DynamixelBackend
 from cambio.hardware.dynamixel.emulator import EmulatorProcess
-from cambio.hardware.dynamixel.link import CheckedPacketHandler
+from cambio.hardware.dynamixel.link import CheckedPacketHandler, PatientPortHandler
 from cambio.kinematics import JOINT_NAMES, HeadDescription
+from tests.support.dynamixel import (
+    EMULATED_REPLY_TIMEOUT_S,
+    config_file,
+    emulated_config,
+    packaged_config,
+)
 
 pytestmark = pytest.mark.processes
 
 HEAD = HeadDescription()
 IDS = (1, 2, 3, 4, 5)
 LOGGER = "test.dynamixel"
-
-
-def default_config() -> dict:
-    with open(default_config_path()) as fh:
-        return yaml.safe_load(fh)
-
-
-def config_file(tmp_path, **top) -> str:
-    data = default_config()
-    data.update(top)
-    path = tmp_path / "head.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return str(path)
 
 
 @pytest.fixture
@@ -53,7 +45,22 @@ def emulator():
 
 
 def backend(port: str, path: str = "") -> DynamixelBackend:
-    return DynamixelBackend(HEAD, path, port=port, log=logging.getLogger(LOGGER))
+    """A backend on ``port`` with the configuration at ``path`` (default: the packaged one with
+    the emulator's reply wait, tests/support/dynamixel.py)."""
+    return DynamixelBackend(HEAD, path or emulated_config(), port=port,
+                            log=logging.getLogger(LOGGER))
+
+
+def count_packets(be: DynamixelBackend, start: int = 0) -> list[int]:
+    """A counter (its one element) of the packets ``be`` sends from now, from ``start``."""
+    sent, write = [start], be._port.writePort
+
+    def counted(packet):
+        sent[0] += 1
+        return write(packet)
+
+    be._port.writePort = counted
+    return sent
 
 
 def run_cycles(be: DynamixelBackend, q, seconds: float, rate_hz: float = 200.0) -> None:
@@ -102,11 +109,9 @@ def test_goals_are_reached_and_read_back_in_si_units(emulator):
 
 
 def test_direction_and_zero_offset_map_angles_to_ticks(emulator, tmp_path):
-    data = default_config()
-    data["joints"]["neck_pan"].update(direction=-1, zero_offset=1900)
-    path = tmp_path / "head.yaml"
-    path.write_text(yaml.safe_dump(data))
-    with backend(emulator.port, str(path)) as be:
+    joints = packaged_config()["joints"]
+    joints["neck_pan"].update(direction=-1, zero_offset=1900)
+    with backend(emulator.port, config_file(tmp_path, joints=joints)) as be:
         run_cycles(be, np.radians([10.0, 0, 0, 0, 0]), 0.5)
         assert emulator.snapshot(1)["present_position"] == round(1900 - 10 / 360 * 4096)
         assert be.read_state().position[0] == pytest.approx(math.radians(10), abs=0.002)
@@ -198,10 +203,14 @@ def test_an_id_that_stops_answering_leads_to_the_safe_state_within_the_budget(em
         assert be.stats["faults"] >= budget + 1
         assert "not answering: joint neck_tilt (ID 2, xm430-w350)" in be.health().message
         assert all(emulator.snapshot(i)["torque_enable"] == 0 for i in (1, 3, 4, 5))
+        # the caller's loop is not stalled by the dead bus any more: it is tried (a torque-off
+        # write and a read, each a timeout) once per SAFE_READ_PERIOD_S after the last try
+        sent = count_packets(be)
         start = time.monotonic()
-        for _ in range(20):  # the caller's loop is not stalled by the dead bus any more
+        for _ in range(20):
             assert be.read_state().position.shape == (5,)
-        assert time.monotonic() - start < 0.2
+        tries = 1 + (time.monotonic() - start) / SAFE_READ_PERIOD_S
+        assert 0 < sent[0] <= 2 * tries, (sent[0], tries)
     assert "not answering: joint neck_tilt (ID 2" in caplog.text
 
 
@@ -223,17 +232,37 @@ def test_transient_faults_are_retried_without_charging_the_budget(emulator, faul
     assert_within_limits(emulator)
 
 
-def test_replies_slower_than_the_sdk_timeout_are_faults_then_recovered(emulator):
+def test_a_reply_within_the_configured_wait_is_taken_though_later_than_the_sdk_would_wait(
+        emulator):
+    q = np.radians([4.0, -3.0, 2.0, 3.0, -3.0])
     with backend(emulator.port) as be:
-        written = [emulator.counters().get("packets", 0)]  # every packet so far is served
-        write = be._port.writePort
+        assert be._port.reply_timeout_ms == 1000 * EMULATED_REPLY_TIMEOUT_S
+        run_cycles(be, q, 0.2)
+        emulator.set_fault(4, delay_s=0.05)  # the SDK alone waits about 34 ms
+        run_cycles(be, q, 0.3, rate_hz=20.0)
+        emulator.set_fault(4, delay_s=0.0)
+        assert be.health().ok and be.stats["faults"] == 0
+        np.testing.assert_allclose(be.read_state().position, q, atol=0.003)
 
-        def counted(packet):
-            written[0] += 1
-            return write(packet)
 
-        be._port.writePort = counted
-        emulator.set_fault(4, delay_s=0.05)  # the SDK waits about 34 ms
+def test_the_wait_for_a_reply_is_the_sdks_unless_configured():
+    sdk_wait = PatientPortHandler("/dev/null", None)
+    sdk_wait.tx_time_per_byte = 0.01  # ms, as at 1 Mbps (never opened: the wait is arithmetic)
+    sdk_wait.setPacketTimeout(11)
+    assert sdk_wait.packet_timeout == pytest.approx(0.11 + 2 * 16 + 2)
+    patient = PatientPortHandler("/dev/null", 0.25)
+    patient.tx_time_per_byte = 0.01
+    patient.setPacketTimeout(11)
+    assert patient.packet_timeout == pytest.approx(250.0)
+    patient.setPacketTimeout(100_000)  # a wait the wire itself needs longer stays longer
+    assert patient.packet_timeout == pytest.approx(1000 + 34)
+
+
+def test_replies_slower_than_the_wait_are_faults_then_recovered(emulator):
+    with backend(emulator.port) as be:
+        written = count_packets(be, emulator.counters().get("packets", 0))  # all served so far
+        # later than the three tries' waits: no try takes an earlier one's reply for its own
+        emulator.set_fault(4, delay_s=5 * EMULATED_REPLY_TIMEOUT_S)
         be.read_state()
         emulator.set_fault(4, delay_s=0.0)
         # the late replies are out once the emulator has served every packet sent, and the
@@ -273,7 +302,7 @@ def test_torque_is_off_after_an_exception_in_the_control_loop(emulator):
 
 CHILD = textwrap.dedent("""
     import signal, sys, numpy as np
-    from cambio.hardware.dynamixel.backend import DynamixelBackend
+    from cambio.hardware.dynamixel.backend import SAFE_READ_PERIOD_S, DynamixelBackend
     from cambio.kinematics import HeadDescription
 
     def stop(signum, frame):

@@ -37,6 +37,8 @@ def test_the_packaged_default_loads_with_ids_1_to_5():
     ({**DEFAULT, "baud_rate": 4_500_000}, "refuses 4.5 Mbps"),
     ({**DEFAULT, "retries": -1}, "retries: must be >= 0, got -1"),
     ({**DEFAULT, "error_window_s": 0}, "error_window_s: must be > 0 s"),
+    ({**DEFAULT, "reply_timeout_s": 0}, r"reply_timeout_s: must be in \[0.001, 10(.0)?\] s"),
+    ({**DEFAULT, "reply_timeout_s": "slow"}, "reply_timeout_s: expected a finite number s"),
     ({k: v for k, v in DEFAULT.items() if k != "joints"}, "joints: must map"),
     (variant(eye_tilt={"id": 1}), "joints neck_pan and eye_tilt share ID 1"),
     (variant(eye_tilt={"id": 300}), r"joints.eye_tilt.id: must be in \[0, 252\]"),
@@ -51,6 +53,11 @@ def test_the_packaged_default_loads_with_ids_1_to_5():
 def test_bad_configs_are_refused_naming_the_key(data, message):
     with pytest.raises(cfg.ConfigError, match=message):
         cfg.from_dict(data, source="head.yaml")
+
+
+def test_the_wait_for_a_reply_is_the_sdks_unless_set():
+    assert cfg.from_dict(DEFAULT).reply_timeout_s is None
+    assert cfg.from_dict({**DEFAULT, "reply_timeout_s": 0.25}).reply_timeout_s == 0.25
 
 
 def test_a_missing_joint_is_named():

@@ -16,6 +16,7 @@ from cambio.kinematics import HeadDescription, eye_errors
 from cambio.messages import topics
 from cambio.runtime import GraphClient
 from tests.support.control_harness import fixation_direction_error_deg
+from tests.support.dynamixel import emulated_config
 from tests.support.graph import launched
 
 pytestmark = pytest.mark.processes
@@ -49,11 +50,16 @@ def control_pid(graph) -> int:
     return int(match.group(1))
 
 
+def on_emulator(emu: EmulatorProcess) -> dict[str, str]:
+    """The control launch's arguments for the dynamixel backend on ``emu``'s bus."""
+    return {"backend": "dynamixel", "port": emu.port, "dynamixel_config": emulated_config()}
+
+
 def test_swapping_sim_for_dynamixel_is_one_argument_and_fixates_the_same():
     with launched("control", {"backend": "sim"}) as graph:
         sim_state, sim_joints = fixate(graph)
     with EmulatorProcess(ids=IDS) as emu:
-        with launched("control", {"backend": "dynamixel", "port": emu.port}) as graph:
+        with launched("control", on_emulator(emu)) as graph:
             state, joints = fixate(graph)
             assert all(emu.snapshot(i)["torque_enable"] == 1 for i in IDS)
         assert "backend closed, torque off" in graph.output()
@@ -72,7 +78,8 @@ def test_swapping_sim_for_dynamixel_is_one_argument_and_fixates_the_same():
 
 def test_the_whole_default_graph_on_the_emulator_fixates_scene_objects():
     with EmulatorProcess(ids=IDS) as emu:
-        with launched("dynamixel", {"port": emu.port, "rate_hz": 15}) as graph:
+        with launched("dynamixel", {"port": emu.port, "rate_hz": 15,
+                                            "dynamixel_config": emulated_config()}) as graph:
             graph.wait_for_nodes({"environment", "perception", "control", "decision"},
                                  timeout=30)
             with GraphClient(master=graph.master) as client:
@@ -88,7 +95,7 @@ def test_the_whole_default_graph_on_the_emulator_fixates_scene_objects():
 
 def test_sigterm_of_the_control_node_turns_torque_off():
     with EmulatorProcess(ids=IDS) as emu, \
-            launched("control", {"backend": "dynamixel", "port": emu.port}) as graph:
+            launched("control", on_emulator(emu)) as graph:
         fixate(graph)
         assert not emu.torque_off_everywhere()
         os.kill(control_pid(graph), signal.SIGTERM)
@@ -98,7 +105,7 @@ def test_sigterm_of_the_control_node_turns_torque_off():
 
 def test_an_overload_mid_graph_is_recovered_and_a_dead_servo_is_reported_as_fault():
     with EmulatorProcess(ids=IDS) as emu:
-        with launched("control", {"backend": "dynamixel", "port": emu.port}) as graph, \
+        with launched("control", on_emulator(emu)) as graph, \
                 GraphClient(master=graph.master) as client:
             client.subscribe(topics.GAZE_STATE, m.GazeState)
             client.wait_for_subscribers(topics.GAZE_TARGET, timeout=20)
@@ -122,7 +129,7 @@ def test_an_overload_mid_graph_is_recovered_and_a_dead_servo_is_reported_as_faul
 ])
 def test_start_up_against_the_wrong_bus_fails_naming_joint_and_id(ids, models, message):
     with EmulatorProcess(ids=ids, models=models) as emu, \
-            launched("control", {"backend": "dynamixel", "port": emu.port}) as graph:
+            launched("control", on_emulator(emu)) as graph:
         graph.wait_for_output(message, timeout=20)
         assert graph.process.wait(timeout=20) != 0  # a required node failed: graph down
         assert "Traceback" not in graph.output()  # one clear line, not a stack

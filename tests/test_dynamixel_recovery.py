@@ -24,6 +24,7 @@ from cambio.hardware.dynamixel.emulator import EmulatorProcess
 from cambio.kinematics import HeadDescription
 from cambio.messages import topics
 from cambio.runtime import GraphClient
+from tests.support.dynamixel import emulated_config
 from tests.support.graph import launched
 
 pytestmark = pytest.mark.processes
@@ -44,7 +45,7 @@ def emulator():
 
 
 def backend(port: str) -> DynamixelBackend:
-    return DynamixelBackend(HEAD, port=port, log=logging.getLogger(LOGGER))
+    return DynamixelBackend(HEAD, emulated_config(), port=port, log=logging.getLogger(LOGGER))
 
 
 def cycles(be: DynamixelBackend, q, seconds: float) -> None:
@@ -151,11 +152,12 @@ def assert_a_place_it_passed(dxl_id: int, goal: int, start: float, end: float) -
 LAUNCH = textwrap.dedent("""
     arguments:
       - {name: port}
+      - {name: dynamixel_config}
     nodes:
       - name: control
         type: control
         respawn: {delay_s: 0.5, max_retries: 3}
-        parameters: {backend: dynamixel, port: $(arg port)}
+        parameters: {backend: dynamixel, port: $(arg port), dynamixel_config: $(arg dynamixel_config)}
 """)
 
 
@@ -170,7 +172,7 @@ def test_control_killed_mid_move_and_respawned_takes_over_without_a_jump(tmp_pat
     launch = tmp_path / "respawning_control.yaml"
     launch.write_text(LAUNCH)
     with EmulatorProcess(ids=IDS) as emu:
-        with launched(launch, {"port": emu.port}) as graph:
+        with launched(launch, {"port": emu.port, "dynamixel_config": emulated_config()}) as graph:
             (first,) = graph.wait_for_output(r"^\[launch\] started control \(pid (\d+)\)$")
             with GraphClient(master=graph.master) as client:
                 client.wait_for_subscribers(topics.GAZE_TARGET, timeout=30)

@@ -16,9 +16,11 @@ import pytest
 from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 
 from cambio import messages as m
+from cambio.kinematics import HeadDescription, eye_errors
 from cambio.messages import topics
 from cambio.runtime import GraphClient
 from tests.support.browser import ARTIFACTS, chromium, open_viewer
+from tests.support.control_harness import fixation_direction_error_deg
 from tests.support.graph import REPO_ROOT, launched
 
 pytestmark = pytest.mark.processes
@@ -28,6 +30,7 @@ VIEWER_AT_GRAPH_PRIORITY = REPO_ROOT / "tests" / "support" / "viewer_at_graph_pr
 """The longest a wait for the page may take: a cap that ends a test which would hang, several
 times what a request takes on a loaded 2-core machine (click-to-fixated p99 2.9 s,
 docs/benchmarks.md), since one saturated far beyond that took over 30 s."""
+HEAD = HeadDescription()
 BALL = {"center": np.array([1.2, 0.25, -0.1]), "radius": 0.1}
 SCENE = textwrap.dedent(f"""\
     # two objects and another agent in the open: the overview sees background around them
@@ -196,6 +199,7 @@ def test_a_click_on_an_object_fixates_its_surface_and_the_eyes_update(live: Live
     before = eye_pixels(page, "left")
     shot_before = page.locator('img[data-camera="left"]').screenshot()
     previous = first_request_id(page)
+    client.subscribe(topics.JOINT_STATES, m.JointState)
     client.inbox.get(topics.GAZE_STATE, []).clear()
     click_camera(page, "overview", u, v, (info.width, info.height))
     page.wait_for_function("prev => { const li = document.querySelector('#requests li');"
@@ -206,9 +210,21 @@ def test_a_click_on_an_object_fixates_its_surface_and_the_eyes_update(live: Live
     assert outcome["phase"] == "fixated", outcome
     state = client.wait_for(topics.GAZE_STATE, lambda s: s.request_id == outcome["request_id"]
                             and s.phase == "fixated", timeout=10, msg_type=m.GazeState)
-    fixation = np.asarray(state.fixation)
     assert state.object == "ball"
-    assert abs(np.linalg.norm(fixation - BALL["center"]) - BALL["radius"]) < 0.01
+    # the click's ray passes through the ball's centre: it meets the surface a radius short of it
+    camera = np.asarray(info.pose, float).reshape(4, 4)[:3, 3]
+    toward = (BALL["center"] - camera) / np.linalg.norm(BALL["center"] - camera)
+    surface = BALL["center"] - BALL["radius"] * toward
+    target = np.asarray(state.target)
+    assert abs(np.linalg.norm(target - BALL["center"]) - BALL["radius"]) < 0.003, target
+    assert np.linalg.norm(target - surface) < 0.01, (target, surface)
+    # (the click is resolved at a pixel's centre, up to 4 mm across the ray at the ball)
+    # both eyes on that point, from the joints the head rests at ("fixated" leaves each eye
+    # 0.1° of error, centimetres along the line of sight at a metre: angles, not distances)
+    client.spin_for(0.3)
+    joints = np.asarray(client.inbox[topics.JOINT_STATES][-1].position)
+    assert max(eye_errors(HEAD, joints, target).values()) < math.radians(0.2)
+    assert fixation_direction_error_deg(HEAD, joints, state.fixation, target) < 0.3
     assert "on ball" in outcome["text"]
     # the page draws the eye's new view: its pixels differ from those before, on average
     changed_pixels(page, "left", before, 2.0)

@@ -69,7 +69,8 @@ class DynamixelBackend(Backend):
         self._servos = self.config.joints  # JOINT_NAMES order
         self.stats: collections.Counter[str] = collections.Counter()
         self._link = Link(self.config.port, self.config.baud_rate, self.config.retries,
-                          self.stats, self.log, on_alert=self._poll_errors_soon)
+                          self.stats, self.log, on_alert=self._poll_errors_soon,
+                          reply_timeout_s=self.config.reply_timeout_s)
         self._write_group: sdk.GroupSyncWrite | None = None
         self._read_group: sdk.GroupSyncRead | None = None
         self._error_group: sdk.GroupSyncRead | None = None
@@ -152,14 +153,15 @@ class DynamixelBackend(Backend):
             return self._last
         now = time.monotonic()
         if not self._health.ok:
-            # safe state: keep reporting where the joints are, without retries and at most
-            # every SAFE_READ_PERIOD_S, so a dead bus cannot stall the caller
+            # safe state: keep reporting where the joints are, without retries and
+            # SAFE_READ_PERIOD_S after the last try ended, so a dead bus (each try a timeout)
+            # cannot stall the caller
             if now >= self._next_error_poll:
-                self._next_error_poll = now + SAFE_READ_PERIOD_S
                 self._link.recover_port()
                 self._retry_torque_off()
                 if self._link.sync_read_once(self._read_group):
                     self._decode_block()
+                self._next_error_poll = time.monotonic() + SAFE_READ_PERIOD_S
             return self._last
         if now >= self._next_error_poll:
             self._next_error_poll = now + self.config.hardware_error_period_s

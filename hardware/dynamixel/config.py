@@ -5,6 +5,7 @@ Example (angles in degrees only in keys ending in ``_deg``; everything else SI o
     port: /dev/ttyUSB0
     baud_rate: 1000000
     retries: 2                    # extra tries per bus transaction
+    reply_timeout_s: 0.1          # optional: the longest wait for a reply (default: the SDK's)
     error_budget: 5               # faults tolerated within error_window_s, then the safe state
     error_window_s: 10.0
     hardware_error_period_s: 0.1  # how often Hardware Error Status is polled
@@ -41,7 +42,7 @@ from . import control_table as ct
 
 SDK_BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 
-_TOP_KEYS = {"port", "baud_rate", "retries", "error_budget", "error_window_s",
+_TOP_KEYS = {"port", "baud_rate", "retries", "reply_timeout_s", "error_budget", "error_window_s",
              "hardware_error_period_s", "reboot_timeout_s", "joints"}
 _JOINT_KEYS = {"id", "model", "direction", "zero_offset", "zero_offset_deg", "lower_deg",
                "upper_deg", "profile_velocity_deg_s", "profile_acceleration_deg_s2"}
@@ -77,6 +78,7 @@ class DynamixelConfig:
     port: str
     baud_rate: int = 1_000_000
     retries: int = 2
+    reply_timeout_s: float | None = None  # None: dynamixel-sdk's own (about 34 ms)
     error_budget: int = 5
     error_window_s: float = 10.0
     hardware_error_period_s: float = 0.1
@@ -183,6 +185,9 @@ def from_dict(data: Any, source: str = "dynamixel config") -> DynamixelConfig:
         check.report("baud_rate", f"{baud} is not one dynamixel-sdk can set (supported: "
                      f"{list(SDK_BAUD_RATES)}; the SDK refuses 4.5 Mbps)")
     retries = check.integer("retries", data.get("retries", 2), lo=0)
+    reply_timeout = (None if data.get("reply_timeout_s") is None else
+                     check.number("reply_timeout_s", data["reply_timeout_s"], lo=0.001, hi=10.0,
+                                  unit="s"))
     error_budget = check.integer("error_budget", data.get("error_budget", 5), lo=0)
     window, poll, reboot = (check.number(key, data.get(key, default), positive=True, unit="s")
                             for key, default in (("error_window_s", 10.0),
@@ -193,6 +198,7 @@ def from_dict(data: Any, source: str = "dynamixel config") -> DynamixelConfig:
     assert port is not None and baud is not None and retries is not None
     assert error_budget is not None and window and poll and reboot  # else raised above
     return DynamixelConfig(port=port, baud_rate=baud, retries=retries,
+                           reply_timeout_s=reply_timeout,
                            error_budget=error_budget, error_window_s=window,
                            hardware_error_period_s=poll, reboot_timeout_s=reboot,
                            joints=joints, source=source)

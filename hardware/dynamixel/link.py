@@ -54,13 +54,32 @@ class CheckedPacketHandler(sdk.Protocol2PacketHandler):
                 return list(rx[9:9 + length]), result, rx[8]
 
 
+class PatientPortHandler(sdk.PortHandler):
+    """dynamixel-sdk's port, waiting at least ``reply_timeout_s`` for a status packet (None:
+    the SDK's own wait, twice its 16 ms latency timer plus 2 ms and the packet's time on the
+    wire). A longer wait serves an adapter whose latency timer cannot be lowered, and a bus
+    whose other end is a program the OS schedules (the emulator, a network bridge)."""
+
+    def __init__(self, path: str, reply_timeout_s: float | None):
+        super().__init__(path)
+        self.reply_timeout_ms = None if reply_timeout_s is None else 1000.0 * reply_timeout_s
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 (the SDK's name)
+        super().setPacketTimeout(packet_length)
+        if self.reply_timeout_ms is not None:
+            self.packet_timeout = max(self.packet_timeout, self.reply_timeout_ms)
+
+
 class Link:
-    """The bus at ``path``, ``baud`` bit/s. Counts retries and port recoveries in ``stats``;
-    calls ``on_alert`` when a status packet carries the alert bit (a hardware error)."""
+    """The bus at ``path``, ``baud`` bit/s, waiting ``reply_timeout_s`` for each reply (None:
+    the SDK's wait). Counts retries and port recoveries in ``stats``; calls ``on_alert`` when a
+    status packet carries the alert bit (a hardware error)."""
 
     def __init__(self, path: str, baud: int, retries: int, stats: Counter[str],
-                 log: logging.Logger, on_alert: Callable[[], None]):
+                 log: logging.Logger, on_alert: Callable[[], None],
+                 reply_timeout_s: float | None = None):
         self.path, self.baud, self.retries = path, baud, retries
+        self.reply_timeout_s = reply_timeout_s
         self.stats, self.log = stats, log
         self._on_alert = on_alert
         self.ph = CheckedPacketHandler()
@@ -69,7 +88,7 @@ class Link:
     # ---- the port ----
     def open(self) -> None:
         """Open the port at the baud rate; HardwareError says why not."""
-        port = sdk.PortHandler(self.path)
+        port = PatientPortHandler(self.path, self.reply_timeout_s)
         try:
             opened = port.openPort()
         except (serial.SerialException, OSError) as exc:

@@ -5,6 +5,7 @@
 port: /dev/ttyUSB0          # overridden by port:=... on the command line
 baud_rate: 1000000
 retries: 2                  # extra tries per bus transaction
+# reply_timeout_s: 0.1      # the longest wait for each reply (default: dynamixel-sdk's, about 34 ms)
 error_budget: 5             # faults tolerated within error_window_s, then torque off (safe state)
 error_window_s: 10.0
 hardware_error_period_s: 0.1
