@@ -373,6 +373,10 @@ def test_bag_verbs_refuse_bad_input_before_joining_a_graph(tmp_path, capsys) -> 
     with pytest.raises(SystemExit):
         main(["bag", "record", "-o", str(tmp_path / "o.mcap"), "--profile", "tiny"])
     assert "invalid choice: 'tiny'" in capsys.readouterr().err
+    for size in ("0", "2000000"):
+        with pytest.raises(SystemExit):
+            main(["bag", "record", "-o", str(tmp_path / "o.mcap"), "--chunk-kb", size])
+        assert f"expected a chunk size of 1 to 1048576 KiB, got {size}" in capsys.readouterr().err
 
 
 def test_bag_info_of_a_torn_file_says_it_is_incomplete(tmp_path, capsys) -> None:

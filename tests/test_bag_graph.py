@@ -45,6 +45,11 @@ CAP_S = 2 * WAIT_S
 """How long a process the test starts (a recorder, the bridge) may take to come up and do its
 part, or to stop: beside a busy core a recorder had not created its file within 20 s, and a
 bridge still starting up took over 15 s to stop."""
+CHUNK_KB = 64
+"""The chunk size of the interrupted recordings (KiB): several chunks come in a few seconds
+of an idle graph (at the default 1 MiB, the 8 MiB waited for took 34 s)."""
+FULL_DISK = 8 * CHUNK_KB << 10
+"""Where the full-disk test's writes start to fail (bytes): several chunks in."""
 
 
 def cambio(*args: str, master: str, **kw) -> subprocess.Popen:
@@ -424,9 +429,11 @@ def idle_graph():
 
 def test_a_killed_recorder_leaves_a_file_readable_to_its_last_chunk(idle_graph, tmp_path) -> None:
     path = tmp_path / "killed.mcap"
-    rec = cambio("bag", "record", "-o", str(path), master=idle_graph.master)
-    deadline = time.monotonic() + CAP_S  # a cap: on a quiet machine 8 MB take a few seconds
-    while (not path.exists() or path.stat().st_size < 8 << 20) and time.monotonic() < deadline:
+    rec = cambio("bag", "record", "-o", str(path), "--chunk-kb", str(CHUNK_KB),
+                 master=idle_graph.master)
+    deadline = time.monotonic() + CAP_S  # a cap: on a quiet machine this takes a few seconds
+    while (not path.exists() or path.stat().st_size < 8 * CHUNK_KB << 10) \
+            and time.monotonic() < deadline:
         time.sleep(0.1)
     os.kill(rec.pid, signal.SIGKILL)
     rec.wait(10)
@@ -442,21 +449,21 @@ def test_a_killed_recorder_leaves_a_file_readable_to_its_last_chunk(idle_graph, 
     assert "/cambio/env/left/image" in out.stdout
 
 
-def _limit_file_size() -> None:  # in the child: writes past 6 MB fail as on a full disk
+def _limit_file_size() -> None:  # in the child: writes past FULL_DISK fail as on a full disk
     import resource
 
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    resource.setrlimit(resource.RLIMIT_FSIZE, (6 << 20, 6 << 20))
+    resource.setrlimit(resource.RLIMIT_FSIZE, (FULL_DISK, FULL_DISK))
 
 
 def test_a_recorder_that_cannot_write_stops_and_says_so(idle_graph, tmp_path) -> None:
     path = tmp_path / "full.mcap"
-    rec = cambio("bag", "record", "-o", str(path), master=idle_graph.master,
-                 preexec_fn=_limit_file_size)
+    rec = cambio("bag", "record", "-o", str(path), "--chunk-kb", str(CHUNK_KB),
+                 master=idle_graph.master, preexec_fn=_limit_file_size)
     out, _ = rec.communicate(timeout=CAP_S)
     assert rec.returncode == 1, out
     assert "cannot write" in out and "File too large" in out and "last complete chunk" in out
-    assert path.stat().st_size <= 6 << 20
+    assert path.stat().st_size <= FULL_DISK
     info = read_info(str(path))
     assert not info.complete and info.messages > 0
     for r in iter_recorded(str(path)):

@@ -22,6 +22,7 @@ import sys
 
 from cambio.bag.file import (
     COMPRESSIONS,
+    DEFAULT_CHUNK_BYTES,
     DEFAULT_PROFILE,
     LOSSLESS_ENCODINGS,
     PROFILES,
@@ -55,6 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "rounded (lossy, bounded)")
     rec.add_argument("--compression", choices=sorted(COMPRESSIONS), default=None,
                      help="chunk compression (default: zstd, lz4 for the full profile)")
+    rec.add_argument("--chunk-kb", type=_chunk_kb, default=DEFAULT_CHUNK_BYTES // 1024,
+                     metavar="KIB", help="chunk size (KiB): what an interrupted recording can "
+                                         f"lose at most (default {DEFAULT_CHUNK_BYTES // 1024})")
     rec.add_argument("--finish", type=_seconds, default=60.0, metavar="S",
                      help="after Ctrl-C, wait up to S seconds for the writer to catch up "
                           "(default 60)")
@@ -105,6 +109,13 @@ def _positive(text: str) -> float:
     return value
 
 
+def _chunk_kb(text: str) -> int:
+    value = int(text)
+    if not 1 <= value <= 1 << 20:
+        raise argparse.ArgumentTypeError(f"expected a chunk size of 1 to {1 << 20} KiB, got {text}")
+    return value
+
+
 def record(args: argparse.Namespace) -> int:
     from cambio.nodes.recorder import RecorderNode
 
@@ -115,7 +126,7 @@ def record(args: argparse.Namespace) -> int:
         return 2
     params = {"output": args.output, "topics": args.topics, "exclude": args.exclude,
               "duration_s": args.duration, "profile": args.profile,
-              "compression": args.compression or "",
+              "compression": args.compression or "", "chunk_kb": args.chunk_kb,
               "viewable": not args.no_view, "head": args.head, "finish_s": args.finish}
     return run_verb_node("bag record", RecorderNode, "recorder", params, args.master,
                          args.timeout)
