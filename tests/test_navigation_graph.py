@@ -112,8 +112,8 @@ def test_scenario_walks_and_cambio_walk_through_the_real_graph(
         assert main(["walk", "--to", "1.1", "0.0", "--master", graph.master]) == 1
         assert capsys.readouterr().out.startswith(
             "walk to [1.1, 0]: no_path: goal (1.10, 0.00) is inside 'table'")
-    assert main(["walk", "--object", "bob", "--master", graph.master, "--ready-timeout",
-                 "1"]) == 3  # the graph is gone
+    assert main(["walk", "--object", "bob", "--master", graph.master, "--timeout",
+                 "1"]) == 3  # the graph is gone: no registry answers within --timeout
 
 
 def check_track(samples: np.ndarray) -> None:
