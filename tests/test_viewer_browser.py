@@ -5,6 +5,7 @@ change the nodes'."""
 
 from __future__ import annotations
 
+import collections
 import math
 import textwrap
 import time
@@ -66,6 +67,8 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
             GraphClient(master=graph.master) as client, chromium(nice=0) as browser:
         url = graph.wait_for_output(r"viewer at (http://\S+)", timeout=30)[0].group(1)
         client.wait_for(topics.GAZE_STATE, timeout=30, msg_type=m.GazeState)
+        client.inbox[topics.JOINT_STATES] = collections.deque(maxlen=100)  # the newest only
+        client.subscribe(topics.JOINT_STATES, m.JointState)
         yield Live(graph, client, open_viewer(browser, url), url)
 
 
@@ -75,6 +78,16 @@ def overview_pixel(info: m.CameraInfo, world: np.ndarray) -> tuple[float, float]
     x, y, z = pose[:3, :3].T @ (world - pose[:3, 3])
     assert z > 0
     return info.fx * x / z + info.cx, info.fy * y / z + info.cy
+
+
+def assert_eyes_on(client: GraphClient, state: m.GazeState, target: np.ndarray) -> None:
+    """Both eyes on ``target`` (m, world), from the joints the head rests at once ``state``
+    said fixated. "fixated" leaves each eye 0.1° of error, which moves the axes' crossing by
+    centimetres along the line of sight at a metre: judged by angles, not distances."""
+    client.spin_for(0.3)
+    joints = np.asarray(client.inbox[topics.JOINT_STATES][-1].position)
+    assert max(eye_errors(HEAD, joints, target).values()) < math.radians(0.2), joints
+    assert fixation_direction_error_deg(HEAD, joints, state.fixation, target) < 0.3
 
 
 def click_camera(page, camera: str, u: float, v: float, size: tuple[int, int]) -> None:
@@ -199,7 +212,6 @@ def test_a_click_on_an_object_fixates_its_surface_and_the_eyes_update(live: Live
     before = eye_pixels(page, "left")
     shot_before = page.locator('img[data-camera="left"]').screenshot()
     previous = first_request_id(page)
-    client.subscribe(topics.JOINT_STATES, m.JointState)
     client.inbox.get(topics.GAZE_STATE, []).clear()
     click_camera(page, "overview", u, v, (info.width, info.height))
     page.wait_for_function("prev => { const li = document.querySelector('#requests li');"
@@ -219,12 +231,7 @@ def test_a_click_on_an_object_fixates_its_surface_and_the_eyes_update(live: Live
     assert abs(np.linalg.norm(target - BALL["center"]) - BALL["radius"]) < 0.003, target
     assert np.linalg.norm(target - surface) < 0.01, (target, surface)
     # (the click is resolved at a pixel's centre, up to 4 mm across the ray at the ball)
-    # both eyes on that point, from the joints the head rests at ("fixated" leaves each eye
-    # 0.1° of error, centimetres along the line of sight at a metre: angles, not distances)
-    client.spin_for(0.3)
-    joints = np.asarray(client.inbox[topics.JOINT_STATES][-1].position)
-    assert max(eye_errors(HEAD, joints, target).values()) < math.radians(0.2)
-    assert fixation_direction_error_deg(HEAD, joints, state.fixation, target) < 0.3
+    assert_eyes_on(client, state, target)
     assert "on ball" in outcome["text"]
     # the page draws the eye's new view: its pixels differ from those before, on average
     changed_pixels(page, "left", before, 2.0)
@@ -319,7 +326,8 @@ def test_live_parameters_and_looks_by_name_and_world_point(live: Live) -> None:
     assert outcome["phase"] == "fixated" and "world [1, 0, 0.1]" in outcome["text"]
     state = client.wait_for(topics.GAZE_STATE, lambda s: s.request_id == outcome["request_id"]
                             and s.phase == "fixated", timeout=10, msg_type=m.GazeState)
-    assert np.linalg.norm(np.asarray(state.fixation) - [1.0, 0.0, 0.1]) < 0.01
+    assert state.target == [1.0, 0.0, 0.1]
+    assert_eyes_on(client, state, np.array(state.target))
 
 
 def test_a_taken_port_stops_the_viewer_with_a_line_naming_it() -> None:
