@@ -11,27 +11,32 @@ import importlib
 import os
 import sys
 
-COMMANDS = (
-    "cambio.cli.launch",
-    "cambio.cli.run",
-    "cambio.cli.graph",
-    "cambio.cli.launch_graph",
-    "cambio.cli.snapshot",
-    "cambio.cli.scenario",
-    "cambio.cli.experiment",
-    "cambio.cli.look",
-    "cambio.cli.walk",
-    "cambio.cli.search",
-    "cambio.cli.speak",
-    "cambio.cli.dynamixel_emulator",
-    "cambio.cli.keys",
-    "cambio.cli.bag",
-    "cambio.cli.foxglove",
-    "cambio.cli.cameras",
-)
+COMMANDS: dict[str, tuple[str, ...]] = {
+    "cambio.cli.launch": ("launch",),
+    "cambio.cli.run": ("run",),
+    "cambio.cli.graph": ("master", "node", "topic", "param"),
+    "cambio.cli.launch_graph": ("graph",),
+    "cambio.cli.snapshot": ("snapshot",),
+    "cambio.cli.scenario": ("scenario",),
+    "cambio.cli.experiment": ("experiment",),
+    "cambio.cli.look": ("look",),
+    "cambio.cli.walk": ("walk",),
+    "cambio.cli.search": ("search",),
+    "cambio.cli.speak": ("speak",),
+    "cambio.cli.dynamixel_emulator": ("dynamixel-emulator",),
+    "cambio.cli.keys": ("keys",),
+    "cambio.cli.bag": ("bag",),
+    "cambio.cli.foxglove": ("foxglove",),
+    "cambio.cli.cameras": ("capture", "calibrate"),
+}
+"""Each verb module and the verbs its ``register`` adds. A command line naming a verb imports
+that verb's module only: every node the launcher starts is a ``cambio run``, and importing the
+launcher, the recorder and the scenario runner besides cost each process about 0.4 s of CPU."""
+_GLOBAL_OPTIONS_WITH_VALUE = ("--keys", "--address")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(verb: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser: with every verb, or with ``verb``'s module only."""
     parser = argparse.ArgumentParser(
         prog="cambio", description="Binocular gaze control: launch, inspect and drive a cambio "
         "node graph.")
@@ -42,15 +47,33 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--insecure", action="store_true", help="allow listening beyond "
                         "loopback without keys (sets $CAMBIO_INSECURE)")
     sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
-    for name in COMMANDS:
-        importlib.import_module(name).register(sub)
+    for name, verbs in COMMANDS.items():
+        if verb is None or verb in verbs:
+            importlib.import_module(name).register(sub)
     return parser
+
+
+def named_verb(argv: list[str]) -> str | None:
+    """The verb ``argv`` names, when it names a known one before anything else than the global
+    options; None otherwise (no verb, a help request, an unknown word: the whole parser)."""
+    words = iter(argv)
+    for word in words:
+        if word in _GLOBAL_OPTIONS_WITH_VALUE:
+            next(words, None)
+        elif word == "--insecure" or word.startswith(tuple(f"{o}=" for o in
+                                                          _GLOBAL_OPTIONS_WITH_VALUE)):
+            continue
+        else:
+            known = any(word in verbs for verbs in COMMANDS.values())
+            return word if known else None
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
     if os.getcwd() not in sys.path:  # node types in the current directory, as `python -m` finds
         sys.path.append(os.getcwd())
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(named_verb(argv))
     args, extra = parser.parse_known_args(argv)
     # argparse takes the name:=value positionals in one run: those after an option land here
     if extra and hasattr(args, "assignments") and all(":=" in e for e in extra):
