@@ -154,6 +154,12 @@ def graph(tmp_path_factory):
         watch.spin_until(lambda: watch.scene is not None and len(watch.depth) > 0, 60,
                          "the environment's first frames")
         client.wait_for(topics.SALIENCY, timeout=30, msg_type=m.Saliency)
+        # the decision node wires its subscriptions once it has started: wait until the
+        # registry's table lists them (a fresh-clone run read the table before, empty)
+        deadline = time.monotonic() + 30.0  # a cap
+        while not client.graph_nodes().get("decision", {}).get("subscribes"):
+            assert time.monotonic() < deadline, "the decision node listed no subscription"
+            client.spin_for(0.2)
         yield g, client, watch, memory
 
 

@@ -30,7 +30,7 @@ from cambio.bag.file import iter_recorded, plain_counts, read_info
 from cambio.messages.wire import decode
 from cambio.runtime import GraphClient, KeepAll
 from cambio.scenario.graph import free_port
-from tests.support.graph import REPO_ROOT, free_tcp_endpoint, graph_env, launched
+from tests.support.graph import LIGHT_RATES, REPO_ROOT, free_tcp_endpoint, graph_env, launched
 from tests.support.transforms import pose_of, ry, rz, tr
 
 pytestmark = pytest.mark.processes
@@ -74,7 +74,7 @@ def recorded(tmp_path_factory):
     a client receiving some of its topics live; the file once the graph has been stopped."""
     path = tmp_path_factory.mktemp("bag") / "run.mcap"
     live: dict[str, list] = {t: [] for t in LIVE_TOPICS}
-    with launched("default", {"rate_hz": 15, "decision_mode": "idle", "record": path},
+    with launched("default", {**LIGHT_RATES, "decision_mode": "idle", "record": path},
                   timeout=30) as graph:
         graph.wait_for_nodes({"environment", "perception", "control", "recorder"}, timeout=30)
         graph.wait_for_output(r"recording to ", timeout=20)
@@ -422,7 +422,7 @@ def test_a_replay_launch_feeds_perception_with_the_recorded_frames(recorded) -> 
 
 @pytest.fixture(scope="module")
 def idle_graph():
-    with launched("default", {"rate_hz": 15, "decision_mode": "idle"}, timeout=30) as graph:
+    with launched("default", {**LIGHT_RATES, "decision_mode": "idle"}, timeout=30) as graph:
         graph.wait_for_nodes({"environment", "perception", "control"}, timeout=30)
         yield graph
 

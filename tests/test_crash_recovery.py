@@ -18,7 +18,7 @@ from cambio.launcher.description import load_launch
 from cambio.requests import parse_target
 from cambio.runtime import GraphClient
 from cambio.runtime.waits import wait_until_ready
-from tests.support.graph import launched
+from tests.support.graph import LIGHT_RATES, launched
 from tests.support.recovery import RecoveryWatch
 
 pytestmark = pytest.mark.processes
@@ -44,7 +44,7 @@ def test_each_node_killed_mid_target_recovers_and_every_target_ends_fixated(
         tmp_path: Path) -> None:
     memory = tmp_path / "memory.json"
     head = HeadDescription()
-    args = {"decision_mode": "idle", "rate_hz": 15, "memory_file": str(memory)}
+    args = {"decision_mode": "idle", **LIGHT_RATES, "memory_file": str(memory)}
     with launched("default", args) as graph:
         graph.wait_for_nodes(set(NODES), timeout=60)
         watch = RecoveryWatch(graph.master)

@@ -22,7 +22,7 @@ from cambio.render.scene import load_scene
 from cambio.runtime import GraphClient, Registry
 from cambio.vision.features import GREY_LAYOUT, LAYOUT
 from tests.support.geometry import head_distance
-from tests.support.graph import free_tcp_endpoint, graph_env, interrupt, launched
+from tests.support.graph import LIGHT_RATES, free_tcp_endpoint, graph_env, interrupt, launched
 
 pytestmark = pytest.mark.processes
 
@@ -160,7 +160,7 @@ def test_face_toward_turns_each_participant_of_the_meeting_to_the_agent() -> Non
 def test_meeting_the_agent_looks_at_each_participant_in_turn_and_they_look_back() -> None:
     scene = load_scene(MEETING)
     bob = scene.avatar("bob")
-    args = {"rate_hz": 15, "recognize": "false", "scene": MEETING}
+    args = {**LIGHT_RATES, "recognize": "false", "scene": MEETING}
     with launched("meeting", args) as graph, GraphClient(master=graph.master) as c:
         c.subscribe(topics.avatar_joint_states("bob"), m.JointState)
         looked = [mt.group(1) for mt in graph.wait_for_output(
@@ -186,7 +186,7 @@ def test_a_live_switch_to_the_meeting_then_meeting_mode_looks_at_each_new_partic
     meeting = load_scene(MEETING)
     names = {av.name for av in meeting.avatars}
     events: list[tuple[str, m.Message]] = []  # in order of arrival
-    args = {"rate_hz": 15, "recognize": "false", "decision_mode": "idle"}
+    args = {**LIGHT_RATES, "recognize": "false", "decision_mode": "idle"}
     with launched("default", args) as graph, GraphClient(master=graph.master) as c:
         c.subscribe(topics.GAZE_TARGET, m.GazeTarget, lambda x: events.append(("target", x)))
         c.subscribe(topics.GAZE_STATE, m.GazeState, lambda x: events.append(("state", x))

@@ -1,6 +1,6 @@
 """Recognition in the running graph: five scan rounds of the default and the meeting scenes, at
-the default rates (eye cameras 30 Hz, features 2 Hz), with a short dwell to keep the test
-short; no object may be recognized as another."""
+the tests' light rates (eye cameras 15 Hz, control 50 Hz; features at their default 2 Hz), with a
+short dwell to keep the test short; no object may be recognized as another."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 from cambio import messages as m
 from cambio.messages import topics
 from cambio.runtime import GraphClient
-from tests.support.graph import launched
+from tests.support.graph import LIGHT_RATES, launched
 
 pytestmark = pytest.mark.processes
 
@@ -21,7 +21,7 @@ ROUNDS = 5
 
 @pytest.mark.parametrize("scene", ["", "meeting"])
 def test_repeated_scans_confuse_no_object_with_another(scene: str) -> None:
-    with launched(LAUNCH, {"scene": scene, "dwell_s": 0.2, "rate_hz": 15}) as graph, \
+    with launched(LAUNCH, {"scene": scene, "dwell_s": 0.2, **LIGHT_RATES}) as graph, \
             GraphClient(master=graph.master) as client:
         client.subscribe(topics.RECOGNITION, m.Recognition)
         objects = client.wait_for(topics.SCENE, timeout=60, msg_type=m.Scene).objects

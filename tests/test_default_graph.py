@@ -15,11 +15,11 @@ from cambio import messages as m
 from cambio.launcher.description import load_launch
 from cambio.launcher.graph import build_graph
 from cambio.runtime import GraphClient
-from tests.support.graph import LaunchedGraph, graph_env, launched
+from tests.support.graph import LIGHT_RATES, LaunchedGraph, graph_env, launched
 
 pytestmark = pytest.mark.processes
 
-ARGS = {"rate_hz": 15, "viewer": "false"}
+ARGS = {**LIGHT_RATES, "viewer": "false"}
 NODES = {"environment", "perception", "control", "decision", "navigation"}
 
 

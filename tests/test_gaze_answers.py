@@ -24,7 +24,7 @@ from cambio.cli.look import describe
 from cambio.kinematics import HeadDescription, eye_errors
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Registry
-from tests.support.graph import REPO_ROOT, free_tcp_endpoint, graph_env, launched
+from tests.support.graph import LIGHT_RATES, REPO_ROOT, free_tcp_endpoint, graph_env, launched
 
 pytestmark = pytest.mark.processes
 
@@ -140,7 +140,7 @@ def test_a_target_of_huge_numbers_is_answered_and_the_loop_goes_on() -> None:
 
 
 def test_cambio_look_sent_to_a_graph_still_starting_waits_for_it() -> None:
-    with launched("default", {"decision_mode": "idle", "rate_hz": 15}) as graph:
+    with launched("default", {"decision_mode": "idle", **LIGHT_RATES}) as graph:
         look = subprocess.run([sys.executable, "-m", "cambio.cli.main", "look", "--object",
                                "red_ball", "--timeout", "30"], env=graph_env(graph.master),
                               cwd=REPO_ROOT, text=True, capture_output=True, timeout=120)

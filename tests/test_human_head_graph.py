@@ -23,12 +23,12 @@ from cambio.kinematics import HeadDescription, eye_axes, eye_errors, joint_vecto
 from cambio.messages import topics
 from cambio.render.scene_message import avatars
 from cambio.runtime import GraphClient
-from tests.support.graph import LaunchedGraph, graph_env, launched
+from tests.support.graph import LIGHT_RATES, LaunchedGraph, graph_env, launched
 
 pytestmark = pytest.mark.processes
 
 HEAD = HeadDescription.load("human")
-ARGS = {"head": "human", "policy": "human", "mode": "social", "rate_hz": 15, "viewer": "true",
+ARGS = {"head": "human", "policy": "human", "mode": "social", **LIGHT_RATES, "viewer": "true",
         "viewer_port": 0, "timeline": "[[0, agent]]"}
 """The floor's timeline gives the agent the floor at the start."""
 NODES = {"environment", "perception", "control", "decision", "navigation", "viewer", "floor"}

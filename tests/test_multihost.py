@@ -146,7 +146,7 @@ def test_a_graph_split_over_two_hosts_fixates_with_curve_and_keeps_outsiders_out
         hosts: dict[str, str], keys: dict[str, Path], tmp_path: Path) -> None:
     master = f"tcp://{hosts['head']}:{PORT}"
     head_ns, work_ns = hosts["head_ns"], hosts["workstation_ns"]
-    common = ["decision_mode:=idle", "rate_hz:=10", "--master", master]
+    common = ["decision_mode:=idle", "rate_hz:=10", "control_rate_hz:=50", "--master", master]
     head_cmd = _in(head_ns, ["launch", "default", "--host", "head", *common], keys["head"],
                    hosts["head"])
     work_cmd = _in(work_ns, ["launch", "default", "--host", "workstation", "--join", *common],

@@ -22,7 +22,7 @@ from cambio.render import load_scene
 from cambio.runtime import GraphClient
 from cambio.vision.features import LAYOUT
 from tests.support.geometry import distances, head_distance
-from tests.support.graph import graph_env, launched
+from tests.support.graph import LIGHT_RATES, graph_env, launched
 
 pytestmark = pytest.mark.processes
 
@@ -245,7 +245,7 @@ def test_cambio_look_pixel_and_object_against_the_default_graph(tmp_path: Path, 
     match at the fixation): never fixated elsewhere."""
     scene = tmp_path / "scene.yaml"
     scene.write_text(yaml.safe_dump({"objects": [BALL, BOX, ASIDE]}))
-    args = {"scene": scene, "decision_mode": "idle", "vergence_source": source, "rate_hz": 15}
+    args = {"scene": scene, "decision_mode": "idle", "vergence_source": source, **LIGHT_RATES}
     with launched(LAUNCH / "default.yaml", args) as graph:
         def look(*argv: str) -> subprocess.CompletedProcess:
             return subprocess.run([sys.executable, "-m", "cambio.cli.main", "look", *argv,
@@ -338,7 +338,7 @@ def test_walls_and_floor_of_the_default_scene_are_fixated_on_themselves():
     scene = load_scene("default")
     names = ["floor", "back_wall", "left_wall", "right_wall", "picture", "table"]
     with launched(LAUNCH / "default.yaml", {"decision_mode": "idle", "recognize": "false",
-                                            "rate_hz": 15}) \
+                                            **LIGHT_RATES}) \
             as graph, GraphClient(master=graph.master) as c:
         c.subscribe(topics.GAZE_STATE, m.GazeState)
         c.wait_for(topics.depth_topic("left"), timeout=30)
