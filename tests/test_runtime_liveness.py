@@ -224,7 +224,8 @@ def test_a_stopped_node_is_reported_stale_then_recovers_and_carries_on(graph: Ha
                 assert entry["heartbeat_age_s"] <= STALE_S, entry
                 assert time.monotonic() < deadline, "never reported stale"
                 time.sleep(0.1)
-            assert entry["heartbeat_age_s"] > STALE_S, entry
+            # past STALE_S; the age is given to the millisecond, so 2.0004 s reads 2.0
+            assert entry["heartbeat_age_s"] >= STALE_S, entry
             c.spin_for(max(0.0, 12.0 - (time.monotonic() - stopped)))
         finally:
             os.kill(counter.pid, signal.SIGCONT)

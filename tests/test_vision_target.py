@@ -148,3 +148,32 @@ def test_an_identity_image_of_another_size_than_the_depth_is_invalid(world):
                                              scene)):
         with pytest.raises(tg.TargetError, match=r"identity image is \(10, 256\)"):
             request()
+
+
+def _avatar_view(position: list[float]) -> tuple[dict, m.Scene, m.SceneObject]:
+    """The left eye's depth image of a scene with one avatar at ``position``, turned toward
+    the agent; the scene message and the avatar's entry (its position is its face)."""
+    scene = parse_scene({"avatars": [{"name": "bob", "position": position,
+                                      "orientation_deg": [0, 0, 180]}]})
+    renderer = Renderer(scene)
+    try:
+        cam = renderer.eye_cameras()["left"]
+        _, depth, ids = renderer.render_ids(cam)
+    finally:
+        renderer.release()
+    msg = m.Depth(camera=cam, depth=depth, ids=ids, revision=3, scene_revision=1)
+    msg.header.stamp = NOW
+    scene_msg = scene_message(scene, {"bob": {}}, 3, 1)
+    return {"left": msg}, scene_msg, next(o for o in scene_msg.objects if o.name == "bob")
+
+
+def test_an_avatar_is_looked_at_in_the_face_and_not_at_a_shoulder_when_its_face_is_out_of_view():
+    depths, scene, bob = _avatar_view([1.5, 0.1, 0.0])
+    point, _ = tg.resolve_object("bob", scene, depths, ["left"], NOW, 0.5)
+    assert np.linalg.norm(point - bob.position) < 0.1  # on the face, between the eyes
+    depths, scene, bob = _avatar_view([0.7, 0.45, 0.0])  # near, to the left: a shoulder shows
+    assert np.any(depths["left"].ids == bob.id)
+    with pytest.raises(tg.TargetError, match="its face is outside the field of view of camera "
+                                             "'left'") as err:
+        tg.resolve_object("bob", scene, depths, ["left"], NOW, 0.5)
+    assert err.value.phase == "no_surface"  # the resolver turns toward the face, then looks

@@ -147,6 +147,15 @@ def visible_point(obj: m.SceneObject, depth: m.Depth) -> np.ndarray | None:
     return unproject(u + 0.5, v + 0.5, float(depth.depth[v, u]), cam)
 
 
+def _in_view(point: Sequence[float], cam: m.CameraInfo) -> bool:
+    """Whether the world ``point`` (m) projects inside ``cam``'s image, in front of it."""
+    q = to_optical(np.asarray(point, dtype=float), cam)
+    if q[2] <= 0.0:
+        return False
+    u, v = cam.fx * q[0] / q[2] + cam.cx, cam.fy * q[1] / q[2] + cam.cy
+    return 0.0 <= u < cam.width and 0.0 <= v < cam.height
+
+
 def why_not_visible(obj: m.SceneObject, depth: m.Depth, scene: m.Scene) -> str:
     """Why camera ``depth.camera`` shows no pixel of ``obj``."""
     cam = depth.camera
@@ -168,7 +177,9 @@ def resolve_object(name: str, scene: m.Scene | None, depths: Mapping[str, m.Dept
     """(world point on the object's surface, camera that saw it) for the object called
     ``name``, from frames of world ``revision`` or later. A camera without a recent depth
     image is skipped; one whose latest frame is of an older revision or another scene makes
-    the request wait (TargetError with ``missing_input``) unless another camera sees it."""
+    the request wait (TargetError with ``missing_input``) unless another camera sees it. An
+    avatar is looked at in the face: a camera with its face (the avatar's position) out of view
+    does not resolve it, so a request sees ``no_surface`` and turns toward the face first."""
     if not name:
         raise TargetError("invalid", "an object request needs the object's name")
     obj = find_object(scene, name)
@@ -189,6 +200,11 @@ def resolve_object(name: str, scene: m.Scene | None, depths: Mapping[str, m.Dept
             problems.append(f"camera {camera!r} publishes no object-identity image")
             continue
         looked = True
+        if obj.shape == "avatar" and not _in_view(obj.position, depth.camera):
+            # an avatar is looked at in the face (its position): the nearest of its pixels to
+            # a face out of view would be a shoulder at the image's edge
+            problems.append(f"its face is {why_not_visible(obj, depth, scene)}")
+            continue
         point = visible_point(obj, depth)
         if point is not None:
             return point, camera
