@@ -132,12 +132,13 @@ def test_a_new_backend_on_servos_left_running_takes_them_over_without_letting_go
         assert second.health().ok
         for dxl_id in IDS:
             assert 0 not in emulator.info(dxl_id)["torque_history"][history[dxl_id]:]
-            _, goal, position = emulator.goal_log(dxl_id, since)[0]
-            assert_a_place_it_passed(dxl_id, goal, before[dxl_id], position)
+            log = emulator.goal_log(dxl_id, since)
+            assert_a_place_it_passed(dxl_id, log[0][1], before[dxl_id], log[0][2], log[:4])
     assert_goals_within_limits(emulator)
 
 
-def assert_a_place_it_passed(dxl_id: int, goal: int, start: float, end: float) -> None:
+def assert_a_place_it_passed(dxl_id: int, goal: int, start: float, end: float,
+                             log: list) -> None:
     """The takeover's first goal (ticks) is where the servo was at some instant of the
     takeover: between its position as the takeover began (``start``) and when that goal was
     written (``end``), give or take a tick of rounding. The servo moves straight toward its old
@@ -146,7 +147,8 @@ def assert_a_place_it_passed(dxl_id: int, goal: int, start: float, end: float) -
     low, high = min(start, end) - 1, max(start, end) + 1
     assert low <= goal <= high, (
         f"ID {dxl_id}: the first goal {goal} is not a position the servo passed during the "
-        f"takeover ({start:.1f} → {end:.1f} ticks)")
+        f"takeover ({start:.1f} → {end:.1f} ticks); the log's first goals (time, goal, where): "
+        f"{log}")
 
 
 LAUNCH = textwrap.dedent("""
@@ -184,11 +186,15 @@ def test_control_killed_mid_move_and_respawned_takes_over_without_a_jump(tmp_pat
                     assert time.monotonic() < deadline, "the neck never started moving"
                     time.sleep(0.005)
                 history = {i: len(emu.info(i)["torque_history"]) for i in IDS}
-                killed_at, killed_wall = time.monotonic(), time.time()
+                killed_wall = time.time()
                 os.kill(int(first.group(1)), signal.SIGKILL)
                 at_kill = {i: emu.snapshot(i)["present_position"] for i in IDS}
                 graph.wait_for_output(r"^\[launch\] started control \(pid (\d+)\)$", count=2,
                                       timeout=30)
+                # the goals from here on are the new process's: the killed one's last goal, in
+                # the pty when it died, can reach the emulator after the kill (twice a goal 2
+                # ticks ahead of the servo: the old stream's, read as the takeover's first)
+                respawn_seen = time.monotonic()
                 respawned_at = time.time()
                 # the respawned node is up once it answers for its state again
                 client.wait_for(topics.GAZE_STATE, lambda s: s.header.stamp > respawned_at,
@@ -201,10 +207,11 @@ def test_control_killed_mid_move_and_respawned_takes_over_without_a_jump(tmp_pat
                          and s.event == "motion_done" and s.header.stamp < killed_wall]
                 assert not ended, "killed too late: the move had ended"
                 for dxl_id in IDS:
-                    log = emu.goal_log(dxl_id, killed_at)
+                    log = emu.goal_log(dxl_id, respawn_seen)
                     assert log, f"ID {dxl_id}: the respawned control commanded nothing"
                     _, first_goal, where = log[0]
-                    assert_a_place_it_passed(dxl_id, first_goal, at_kill[dxl_id], where)
+                    assert_a_place_it_passed(dxl_id, first_goal, at_kill[dxl_id], where,
+                                             log[:4])
                     goals = np.array([g for t, g, _ in log if t <= held_until])
                     assert np.abs(goals - first_goal).max() <= HOLD_TOLERANCE_TICKS, dxl_id
                     assert 0 not in emu.info(dxl_id)["torque_history"][history[dxl_id]:]
