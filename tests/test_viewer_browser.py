@@ -20,7 +20,7 @@ from cambio import messages as m
 from cambio.kinematics import HeadDescription, eye_errors
 from cambio.messages import topics
 from cambio.runtime import GraphClient
-from tests.support.browser import ARTIFACTS, chromium, open_viewer
+from tests.support.browser import ARTIFACTS, browser_turn, chromium, open_viewer
 from tests.support.control_harness import fixation_direction_error_deg
 from tests.support.graph import REPO_ROOT, launched
 
@@ -63,7 +63,7 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
     # the default lower one, on a saturated machine, the page answered no query within 30 s
     # and the viewer took no click within 120 s (the graph's cost of browsers at that
     # priority: tests/test_viewer_load.py, benchmarks/viewer.py)
-    with launched(VIEWER_AT_GRAPH_PRIORITY, args, timeout=30) as graph, \
+    with browser_turn(), launched(VIEWER_AT_GRAPH_PRIORITY, args, timeout=30) as graph, \
             GraphClient(master=graph.master) as client, chromium(nice=0) as browser:
         url = graph.wait_for_output(r"viewer at (http://\S+)", timeout=30)[0].group(1)
         client.wait_for(topics.GAZE_STATE, timeout=30, msg_type=m.GazeState)

@@ -17,7 +17,7 @@ from cambio import messages as m
 from cambio.messages import topics
 from cambio.requests import new_request_id
 from cambio.runtime import GraphClient
-from tests.support.browser import ARTIFACTS, chromium, first_hello, open_viewer
+from tests.support.browser import ARTIFACTS, browser_turn, chromium, first_hello, open_viewer
 from tests.support.graph import REPO_ROOT, launched
 
 pytestmark = pytest.mark.processes
@@ -48,8 +48,8 @@ class Live:
 @pytest.fixture(scope="module")
 def live() -> Iterator[Live]:
     args = {"recognize": "true"}  # the viewer at the graph's priority, as a page's tests need
-    with launched(REPO_ROOT / "tests" / "support" / "viewer_at_graph_priority.yaml", args,
-                  timeout=60) as graph, \
+    with browser_turn(), launched(REPO_ROOT / "tests" / "support" /
+                                  "viewer_at_graph_priority.yaml", args, timeout=60) as graph, \
             GraphClient(master=graph.master) as client, chromium() as browser:
         url = graph.wait_for_output(r"viewer at (http://\S+)", timeout=120)[0].group(1)
         client.subscribe(topics.GAZE_STATE, m.GazeState)

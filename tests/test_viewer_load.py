@@ -17,7 +17,7 @@ import pytest
 from cambio import messages as m
 from cambio.messages import topics
 from cambio.runtime import GraphClient
-from tests.support.browser import chromium, open_viewers, stalled_socket
+from tests.support.browser import browser_turn, chromium, open_viewers, stalled_socket
 from tests.support.graph import REPO_ROOT, launched
 from tests.support.stamps import check_never_stopped
 
@@ -41,7 +41,7 @@ def test_slow_paused_and_several_browsers_never_hold_up_the_graph() -> None:
     watched = (topics.image_topic("left"), topics.JOINT_STATES)
     # the viewer and the browser at the graph's priority: what is checked must hold however
     # the CPU is shared (the default priorities' cost on the graph: benchmarks/viewer.py)
-    with launched(LAUNCH, timeout=30) as graph, \
+    with browser_turn(), launched(LAUNCH, timeout=30) as graph, \
             GraphClient(master=graph.master) as client, chromium(nice=0) as browser:
         match = graph.wait_for_output(r"viewer at http://127\.0\.0\.1:(\d+)/", timeout=30)[0]
         port = int(match.group(1))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import fcntl
 import functools
 import json
 import os
@@ -33,6 +34,22 @@ DEVTOOLS_RE = re.compile(r"DevTools listening on (ws://\S+)")
 BROWSER_NICE = 10
 """How much lower the browser's CPU priority is than the graph's: low enough not to take the
 graph's CPU on a small machine, high enough that the browser still gets some when it is busy."""
+
+
+@contextlib.contextmanager
+def browser_turn() -> Iterator[None]:
+    """Hold the machine's one turn for a browser module (its graph and browser): the modules
+    that open the viewer in a browser run one after another, whichever workers they are on.
+    Side by side they want more than 2 cores between them, and each then burns its graph's CPU
+    longer: in two fresh-clone runs of the same tests the three modules took 100 s and 231 s
+    of CPU, and two side by side once took 200 s where each alone took 35 s. Only when a module
+    runs depends on this, never what it checks."""
+    with open(Path(tempfile.gettempdir()) / "cambio-browser-tests.lock", "w") as turn:
+        fcntl.flock(turn, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(turn, fcntl.LOCK_UN)
 
 
 def _lower_priority(nice: int) -> None:
