@@ -47,10 +47,12 @@ class Live:
 
 @pytest.fixture(scope="module")
 def live() -> Iterator[Live]:
-    args = {"recognize": "true"}  # the viewer at the graph's priority, as a page's tests need
+    # the viewer and the browser at the graph's priority, as a page's tests need (with the
+    # browser at its default lower one, one window took 116 s in a fresh-clone run, 16 s in another)
+    args = {"recognize": "true"}
     with browser_turn(), launched(REPO_ROOT / "tests" / "support" /
                                   "viewer_at_graph_priority.yaml", args, timeout=60) as graph, \
-            GraphClient(master=graph.master) as client, chromium() as browser:
+            GraphClient(master=graph.master) as client, chromium(nice=0) as browser:
         url = graph.wait_for_output(r"viewer at (http://\S+)", timeout=120)[0].group(1)
         client.subscribe(topics.GAZE_STATE, m.GazeState)
         client.wait_for(topics.JOINT_STATES, timeout=120, msg_type=m.JointState)
