@@ -185,6 +185,23 @@ def test_a_path_keeps_the_inflated_clearance_and_a_new_goal_preempts():
     assert "preempted by goal 2" in states[0].reason
 
 
+def test_the_goal_under_way_sent_again_goes_on_and_its_state_is_said_again():
+    nav, body = navigator(ROOM, (0.0, 0.0, 0.0))
+    goal = m.NavigationGoal(kind="point", point=[3.5, 0.2], goal_id=7)
+    nav.set_goal(goal, body.state, 0.0)
+    t = 0.0
+    while t < 1.0:
+        v, w, _ = nav.step(body.state, t, body.bumped)
+        body.step(v, w, DT)
+        t += DT
+    path = nav.follower.path.copy()
+    states = nav.set_goal(goal, body.state, t)  # what a sender that heard nothing does
+    assert [(s.phase, s.goal_id) for s in states] == [("moving", 7)]
+    assert nav.active and np.array_equal(nav.follower.path, path)
+    done = walk(nav, body, m.NavigationGoal(kind="point", point=[3.5, 0.2], goal_id=7))
+    assert done.published[-1].phase == "arrived" and done.published[-1].goal_id == 7
+
+
 def test_a_stop_goal_stops_the_walk_where_it_is():
     nav, body = navigator(ROOM, (0.0, 0.0, 0.0))
     nav.set_goal(m.NavigationGoal(kind="point", point=[-1.5, 0.0], goal_id=1), body.state, 0.0)

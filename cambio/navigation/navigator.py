@@ -209,8 +209,14 @@ class Navigator:
     def set_goal(self, goal: m.NavigationGoal, s: BodyState, now: float
                  ) -> list[m.NavigationState]:
         """Start walking to ``goal``; the states to publish (a goal in progress that this one
-        replaces ends ``blocked``, preempted)."""
+        replaces ends ``blocked``, preempted). The goal in progress sent again (its id: a
+        sender that heard nothing of it for a while sends it again) goes on as it was, its
+        state published again."""
         out = []
+        walking = self.goal is not None and self.phase not in m.FINAL_NAVIGATION_PHASES
+        if walking and goal.goal_id and self.goal is not None \
+                and goal.goal_id == self.goal.goal_id:
+            return [self._state(NavigationPhase(self.phase), self.reason, s, record=False)]
         if self.goal is not None and self.phase not in m.FINAL_NAVIGATION_PHASES:
             out.append(self._state(NavigationPhase.BLOCKED, f"preempted by goal {goal.goal_id}"))
         self._supersede()
