@@ -217,7 +217,7 @@ class Navigator:
         if walking and goal.goal_id and self.goal is not None \
                 and goal.goal_id == self.goal.goal_id:
             return [self._state(NavigationPhase(self.phase), self.reason, s, record=False)]
-        if self.goal is not None and self.phase not in m.FINAL_NAVIGATION_PHASES:
+        if walking:
             out.append(self._state(NavigationPhase.BLOCKED, f"preempted by goal {goal.goal_id}"))
         self._supersede()
         self.goal, self.goal_point, self.follower = goal, None, None
