@@ -35,6 +35,7 @@ arguments:
   - {name: body_start, default: "[0.0, 0.0, 0.0]", description: "the body's start pose [x, y, yaw_deg] (m, degrees)"}
   - {name: idle_gaze, default: false, description: "small saccades away from a fixated point and back (true or false)"}
   - {name: blinks, default: false, description: "spontaneous and gaze-evoked blinks, drawn on the agent's avatar (true or false)"}
+  - {name: agents, default: false, description: "every avatar of the scene is an agent of its own (launch meeting agents:=true includes their nodes)"}
   - {name: viewer, default: true, description: "serve the live web viewer (true or false)"}
   - {name: viewer_host, default: 127.0.0.1, description: "the viewer's address (0.0.0.0: every interface)"}
   - {name: viewer_port, default: 8080, description: "the viewer's TCP port (0: a free one)"}
@@ -43,7 +44,8 @@ include:
   - file: environment.yaml
     host: workstation
     arguments: {scene: $(arg scene), head: $(arg head), rate_hz: $(arg rate_hz),
-                real_cameras: $(arg cameras)}
+                real_cameras: $(arg cameras), agents: $(arg agents),
+                agent_name: $(arg agent_name)}
   - file: camera.yaml
     host: head
     if_set: $(arg cameras)
@@ -84,6 +86,7 @@ nodes:
       dwell_s: $(arg dwell_s)
       head: $(arg head)
       agent_name: $(arg agent_name)
+      agents: $(arg agents)
     respawn: {delay_s: 1.0, max_retries: 3}
 
   - name: recorder

@@ -7,6 +7,9 @@
 #   cambio launch meeting head:=human policy:=human   # a person's head, moving as people do
 #   cambio launch meeting mode:=social                # who speaks is looked at: cambio speak bob
 #   cambio launch meeting mode:=social timeline:="[[0, bob], [4, carol], [8, agent]]" timeline_period_s:=12
+#   cambio launch meeting agents:=true            # every participant an agent: cambio speak bob
+# With agents:=true each avatar is an agent of its own (launch/agent.yaml: its perception,
+# decision and control under /NAME), all in mode social, and so is the main agent.
 # Watch: cambio topic echo /gaze/state, cambio snapshot (the overview camera).
 arguments:
   - {name: mode, default: meeting, description: "meeting (the agent looks at each participant in turn, experiment 3) or social (everyone looks at whoever speaks: cambio speak NAME)"}
@@ -25,9 +28,12 @@ arguments:
   - {name: viewer_port, default: 8080, description: "the viewer's TCP port (0: a free one)"}
   - {name: recognize, default: "true", description: "recognize (or learn) each participant's face"}
   - {name: memory_file, default: "", description: "associative memory file (JSON) kept across runs ('' = none)"}
+  - {name: agents, default: false, description: "every participant is an agent with its own perception, decision and control (mode social for all)"}
+  - {name: agents_control_rate_hz, default: 50.0, description: "with agents: each participant's control rate (Hz)"}
 
 include:
   - file: default.yaml
+    unless: $(arg agents)
     arguments:
       scene: $(arg scene)
       backend: $(arg backend)
@@ -43,6 +49,30 @@ include:
       memory_file: $(arg memory_file)
       decision_mode: $(arg mode)
       agent_name: $(arg agent_name)
+  - file: default.yaml
+    if: $(arg agents)
+    arguments:
+      scene: $(arg scene)
+      backend: $(arg backend)
+      head: $(arg head)
+      policy: $(arg policy)
+      port: $(arg port)
+      rate_hz: $(arg rate_hz)
+      control_rate_hz: $(arg control_rate_hz)
+      viewer: $(arg viewer)
+      viewer_host: $(arg viewer_host)
+      viewer_port: $(arg viewer_port)
+      recognize: $(arg recognize)
+      memory_file: $(arg memory_file)
+      decision_mode: social
+      agent_name: $(arg agent_name)
+      agents: true
+  - file: agent.yaml
+    if: $(arg agents)
+    for_each: {name: $(avatars scene)}
+    host: head
+    arguments: {head: $(arg head), policy: $(arg policy),
+                control_rate_hz: $(arg agents_control_rate_hz)}
 
 nodes:
   - name: floor

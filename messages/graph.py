@@ -430,5 +430,5 @@ class Scene(Message):
     def by_id(self) -> dict[int, str]:
         """The id → name table of the object-identity images."""
         table = {o.id: o.name for o in self.objects}
-        table[SELF_ID] = SELF_NAME
+        table.setdefault(SELF_ID, SELF_NAME)  # the agent's own head: named in a group
         return table

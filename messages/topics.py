@@ -23,6 +23,13 @@ def avatar_joint_states(avatar: str) -> str:
     return f"/avatars/{avatar}/joint_states"
 
 
+def agent_topic(agent: str, topic: str) -> str:
+    """Agent ``agent``'s ``topic`` in a group (``agent_topic("bob", GAZE_STATE)`` →
+    ``/bob/gaze/state``): the main agent's topics under ``/<agent>``; ``""`` is the main
+    agent itself, in the root namespace."""
+    return f"/{agent}{topic}" if agent else topic
+
+
 JOINT_STATES = "/head/joint_states"
 ATTENTION_REQUEST = "/attention/request"
 GAZE_TARGET = "/gaze/target"

@@ -14,7 +14,9 @@ Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState), ``/perception/fe
 (Saliency, latest only; modes ``saliency`` and ``search``), ``/head/joint_states`` (meeting,
 social),
 ``/body/odometry`` (latest only; meeting, social and tour: where the agent's face is, the body's
-pose), ``/navigation/state`` (tour) and ``/meeting/speaker`` (latest only; social). Publishes
+pose), ``/navigation/state`` (tour), ``/meeting/speaker`` (latest only; social) and, with
+``agents`` in mode social, the other agents' gaze states (``//<name>/gaze/state``, the main
+agent's ``//gaze/state``; latest only). Publishes
 ``/attention/request`` (AttentionRequest of kind ``object``; ``pixel`` in modes ``saliency``
 and ``search``, ``world`` too in mode ``social``), ``/decision/recognition``
 (Recognition), ``/decision/search`` (SearchResult), ``/avatars/<name>/joint_states``
@@ -36,7 +38,7 @@ from cambio.decision.modes import MODES
 from cambio.decision.recognition import Recognizer
 from cambio.kinematics import HeadDescription
 from cambio.messages import topics
-from cambio.runtime import KeepAll, Latest, Node, Param, Pub, QueuePolicy, Sub
+from cambio.runtime import KeepAll, Latest, Node, Param, Pub, QueuePolicy, Sub, graph_wide
 from cambio.vision.features import LAYOUT
 
 _TOPIC = {m.AttentionRequest: topics.ATTENTION_REQUEST, m.Recognition: topics.RECOGNITION,
@@ -59,7 +61,11 @@ class DecisionNode(Node):
                   Sub(topics.BODY_ODOMETRY, m.BodyOdometry, Latest(1),
                       when="in meeting, social and tour modes"),
                   Sub(topics.NAVIGATION_STATE, m.NavigationState, when="in tour mode"),
-                  Sub(topics.SPEAKER, m.Speaker, Latest(1), when="in social mode"))
+                  Sub(topics.SPEAKER, m.Speaker, Latest(1), when="in social mode"),
+                  *(Sub(graph_wide(topic), m.GazeState, Latest(1),
+                        when="in social mode with agents: the other agents' gaze")
+                    for topic in (topics.GAZE_STATE,
+                                  topics.agent_topic("*", topics.GAZE_STATE))))
     """Where to look next and recognition (see the module docstring)."""
 
     PARAMS = (
@@ -85,6 +91,9 @@ class DecisionNode(Node):
               "the agent; in mode social, they follow the social rules too"),
         Param("agent_name", str, "agent", "the agent's name among the meeting's participants "
               "(mode social; the name /meeting/speaker gives when the agent speaks)"),
+        Param("agents", bool, False, "the participants are agents of a group (cambio launch "
+              "meeting agents:=true): they move themselves, and in mode social what each "
+              "looks at comes from its gaze state (//<name>/gaze/state)"),
         Param("social_address_s", float, 2.0, "mode social, speaking: seconds on each "
               "listener in turn", min=0.1),
         Param("social_listen_s", float, 3.0, "mode social, listening: seconds on the speaker "
@@ -175,6 +184,12 @@ class DecisionNode(Node):
             if topic not in self._advertised:
                 self._advertised.add(topic)
                 self.advertise(topic, msg_type)
+        for name, topic in core.peers().items():
+            if topic not in self._followed:
+                self._followed.add(topic)
+                self.subscribe(topic, m.GazeState,
+                               lambda msg, name=name: core.on_peer_gaze(name, msg),
+                               queue=Latest(1))
 
     def _listening(self, avatar: str) -> bool:
         return self.has_subscribers(topics.avatar_joint_states(avatar))

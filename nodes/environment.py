@@ -10,6 +10,8 @@ Subscribes:
   of the agent's own avatar (seen by the overview), never its eye cameras.
 - ``/avatars/<name>/joint_states`` for each avatar of the scene: that head's joints (rad) and
   eyelid opening, drawn on its eyes.
+- ``/<name>/head/joint_states`` instead, with ``agents`` (a group, ``cambio launch meeting
+  agents:=true``): each avatar is an agent of its own, whose control node moves it.
 - ``/body/odometry`` (BodyOdometry, latest only): the agent's body; the eyes, the body camera
   and the agent's own avatar sit on it (world → body → neck → eyes), its pose extrapolated to
   each render's time (:class:`cambio.kinematics.body.BodyTracker`: a refused message is logged
@@ -32,6 +34,15 @@ Publishes:
   ``avatar``, position = the point between its eyes, pose = the neck pivot's, head
   description and current joints); the id → name table of the identity images.
 
+With ``agents``, for each avatar ``<name>`` of the scene (an agent of the group): its eyes'
+images and depth on ``/<name>/env/{left,right}/{image,depth}`` (rendered from its own eyes, its
+own head left out) at ``rate_hz``, and its seat on ``/<name>/body/odometry`` (BodyOdometry, at
+:data:`SEAT_RATE_HZ`: an agent's avatar sits upright at floor height). The agent itself is in
+``/env/scene`` too, as the avatar ``agent_name`` (its id :data:`cambio.messages.SELF_ID`), so
+the others can see and name it. Every agent has the agent's head description (``head``). An
+agent's moves change no world revision: ``/env/scene`` shows them at
+:data:`AGENTS_SCENE_RATE_HZ`.
+
 World revision: a counter that goes up at every change of what the cameras look at (a scene
 loaded, an avatar's joints changed). ``/env/scene`` carries it (``revision``, and
 ``scene_revision``: the revision at which the scene was loaded) and is sent at once on each
@@ -45,9 +56,13 @@ start.
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 import math
 import time
 from typing import Any
+
+import numpy as np
 
 from cambio import messages as m
 from cambio.configuration import ConfigurationError
@@ -55,10 +70,16 @@ from cambio.kinematics import JOINT_NAMES, HeadDescription
 from cambio.kinematics.body import BodyTracker
 from cambio.messages import topics
 from cambio.render import Renderer, Scene, SceneError, load_scene
+from cambio.render.renderer import SELF_COLOR, SELF_IRIS
+from cambio.render.scene import AvatarSpec
 from cambio.render.scene_message import scene_message
 from cambio.runtime import Latest, Node, Param, ParamError, Pub, Sub
 
 SCENE_PARAMS = ("scene", "head")
+SEAT_RATE_HZ = 2.0
+"""How often each agent's seat (``/<name>/body/odometry``) is published (Hz)."""
+AGENTS_SCENE_RATE_HZ = 5.0
+"""How often ``/env/scene`` is republished while agents move (Hz): their faces' positions."""
 
 
 def load_setup(scene: str, head: str) -> tuple[Scene, HeadDescription]:
@@ -76,11 +97,19 @@ class EnvironmentNode(Node):
     PUBLISHES = (*(Pub(topics.image_topic(cam), m.Image) for cam in topics.CAMERAS),
                  *(Pub(topics.depth_topic(cam), m.Depth) for cam in topics.CAMERAS),
                  Pub(topics.depth_topic(topics.BODY_CAMERA), m.Depth),
-                 Pub(topics.SCENE, m.Scene))
+                 Pub(topics.SCENE, m.Scene),
+                 *(Pub(topics.agent_topic("*", topic(eye)), msg_type, when="with agents")
+                   for eye in topics.EYES
+                   for topic, msg_type in ((topics.image_topic, m.Image),
+                                           (topics.depth_topic, m.Depth))),
+                 Pub(topics.agent_topic("*", topics.BODY_ODOMETRY), m.BodyOdometry,
+                     when="with agents"))
     SUBSCRIBES = (Sub(topics.JOINT_STATES, m.JointState, Latest(1), handler="on_joints"),
                   Sub(topics.BODY_ODOMETRY, m.BodyOdometry, Latest(1), handler="on_odometry"),
                   Sub(topics.avatar_joint_states("*"), m.JointState, Latest(1),
-                      when="one per avatar of the scene"))
+                      when="one per avatar of the scene"),
+                  Sub(topics.agent_topic("*", topics.JOINT_STATES), m.JointState, Latest(1),
+                      when="with agents, one per avatar of the scene"))
     """Renders the scene from the agent's eyes and an overview camera (see module docstring)."""
 
     PARAMS = (
@@ -114,6 +143,11 @@ class EnvironmentNode(Node):
               "(deg)", min=1.0, max=170.0),
         Param("real_cameras", str, "", "calibration file of real eye cameras: when set, the "
               "camera node publishes the eye images and this node renders the overview only"),
+        Param("agents", bool, False, "every avatar of the scene is an agent of a group, moved "
+              "by its own control node on /<name>/head/joint_states, its eyes rendered on "
+              "/<name>/env/...", live=False),
+        Param("agent_name", str, "agent", "with agents: the agent's own name in /env/scene "
+              "(the others see and name it)", live=False),
     )
 
     @property
@@ -136,6 +170,8 @@ class EnvironmentNode(Node):
         self._warned: set[str] = set()
         self.body = BodyTracker()
         self._avatar_subs: set[str] = set()
+        self._agents: list[str] = []  # the avatars that are agents (with ``agents``)
+        self._agents_moved = False  # since /env/scene was last published
 
     def on_start(self) -> None:
         self._load()
@@ -148,6 +184,9 @@ class EnvironmentNode(Node):
         if self.params["overview_rate_hz"] > 0:
             self.timer(self.params["overview_rate_hz"], self.render_overview)
         self.timer(self.params["scene_rate_hz"], self.publish_scene)
+        if self.params["agents"]:
+            self.timer(SEAT_RATE_HZ, self.publish_seats)
+            self.timer(AGENTS_SCENE_RATE_HZ, self._agents_scene)
         self.publish_scene()
 
     def on_param_changed(self, name: str, value: object) -> None:
@@ -179,6 +218,9 @@ class EnvironmentNode(Node):
         """Joint positions of the agent (``avatar`` None) or of an avatar; renders on change."""
         if avatar is not None and avatar not in self.renderer.avatar_joints:
             return  # an avatar of a scene replaced since
+        if self.params["agents"] and avatar in self._agents:
+            self._on_agent_joints(msg, avatar)
+            return
         who = avatar or "the agent"
         if len(msg.name) != len(msg.position):
             self._warn(who, f"joint state for {who} has {len(msg.name)} names but "
@@ -198,6 +240,18 @@ class EnvironmentNode(Node):
                 self._changed()
             if time.monotonic() - self._last_eyes >= 0.9 / self.params["max_rate_hz"]:
                 self.render_eyes()
+
+    def _on_agent_joints(self, msg: m.JointState, agent: str) -> None:
+        """An agent's own joints: its avatar moves (no new world revision: agents move all
+        the time), seen in the next renders and in /env/scene within a fifth of a second."""
+        if len(msg.name) != len(msg.position):
+            self._warn(agent, f"joint state for agent {agent} has {len(msg.name)} names but "
+                              f"{len(msg.position)} positions; ignored")
+            return
+        joints = {n: p for n, p in zip(msg.name, msg.position, strict=True) if n in JOINT_NAMES}
+        self.renderer.set_joints(joints, agent)
+        self.renderer.set_eyelid(msg.eyelid, agent)
+        self._agents_moved = True
 
     def _avatar_eyelid(self, avatar: str | None) -> float | None:
         """An avatar's lids' opening; None for the agent, whose own lids change nothing its
@@ -220,6 +274,30 @@ class EnvironmentNode(Node):
         # skip when a joint-state change rendered less than half a period ago
         if time.monotonic() - self._last_eyes >= 0.5 / self.params["rate_hz"]:
             self.render_eyes()
+        for agent in self._agents:
+            self.render_agent_eyes(agent)
+
+    def render_agent_eyes(self, agent: str) -> None:
+        """Render and publish agent ``agent``'s eyes (those subscribed), its own head left
+        out, the main agent's shown."""
+        p = self.params
+        cams = self.renderer.avatar_eye_cameras(agent, p["width"], p["height"], p["fov_deg"],
+                                                *self._clip)
+        for eye, cam in cams.items():
+            if self._wanted(eye, agent):
+                self._publish(eye, cam, show_self=True, agent=agent)
+
+    def publish_seats(self) -> None:
+        """Each agent's seat, as its body's odometry: where its control and decision are."""
+        for agent in self._agents:
+            base = self.renderer.scene.avatar(agent).base
+            self.publish(topics.agent_topic(agent, topics.BODY_ODOMETRY), m.BodyOdometry(
+                x=float(base[0, 3]), y=float(base[1, 3]),
+                yaw=math.atan2(float(base[1, 0]), float(base[0, 0]))))
+
+    def _agents_scene(self) -> None:
+        if self._agents_moved:
+            self.publish_scene()
 
     def _catch_up(self) -> None:
         if self._dirty:
@@ -258,13 +336,22 @@ class EnvironmentNode(Node):
                              scene_revision=self.scene_revision))
 
     def publish_scene(self) -> None:
+        self._agents_moved = False
+        agent = None
+        if self.params["agents"]:
+            r = self.renderer
+            agent = AvatarSpec(name=self.params["agent_name"], base=self.body.at(time.time()).base,
+                               head=r.head, joints=dict(r.joints), color=SELF_COLOR,
+                               iris_color=SELF_IRIS)
         self.publish(topics.SCENE, scene_message(self.renderer.scene, self.renderer.avatar_joints,
-                                                 self.revision, self.scene_revision))
+                                                 self.revision, self.scene_revision, agent))
 
     # --- internals -------------------------------------------------------------------------
 
     def _load(self) -> None:
         scene, head = load_setup(self.params["scene"], self.params["head"])
+        if self.params["agents"]:
+            scene, self._agents = agents_of(scene, head, self.params["agent_name"], self.log)
         old = self._renderer
         self._renderer = Renderer(scene, head)
         if old is not None:
@@ -279,7 +366,9 @@ class EnvironmentNode(Node):
         for av in self.renderer.scene.avatars:
             if av.name not in self._avatar_subs:
                 self._avatar_subs.add(av.name)
-                self.subscribe(topics.avatar_joint_states(av.name), m.JointState,
+                topic = (topics.agent_topic(av.name, topics.JOINT_STATES)
+                         if av.name in self._agents else topics.avatar_joint_states(av.name))
+                self.subscribe(topic, m.JointState,
                                lambda msg, name=av.name: self.on_joints(msg, name),
                                queue=Latest(1))
 
@@ -296,11 +385,11 @@ class EnvironmentNode(Node):
         except ValueError as exc:
             raise ParamError(str(exc)) from exc
 
-    def _wanted(self, camera: str) -> bool:
-        if camera in topics.EYES and self.params["real_cameras"]:
+    def _wanted(self, camera: str, agent: str = "") -> bool:
+        if camera in topics.EYES and self.params["real_cameras"] and not agent:
             return False  # the real cameras' node owns the eye topics
-        return (self.has_subscribers(topics.image_topic(camera))
-                or self.has_subscribers(topics.depth_topic(camera)))
+        return (self.has_subscribers(topics.agent_topic(agent, topics.image_topic(camera)))
+                or self.has_subscribers(topics.agent_topic(agent, topics.depth_topic(camera))))
 
     def _changed(self, new_scene: bool = False) -> None:
         """What the cameras look at changed: a new world revision, announced at once."""
@@ -310,20 +399,47 @@ class EnvironmentNode(Node):
         if self._announce:
             self.publish_scene()
 
-    def _publish(self, name: str, cam: m.CameraInfo, show_self: bool) -> None:
-        rgb, depth, ids = self.renderer.render_ids(cam, show_self=show_self)
+    def _publish(self, name: str, cam: m.CameraInfo, show_self: bool, agent: str = "") -> None:
+        """Render camera ``name`` (of ``agent``'s eyes, or the main agent's) and publish its
+        image and depth."""
+        rgb, depth, ids = self.renderer.render_ids(cam, show_self=show_self, hide=agent)
         # one stamp for the image and the depth image of one render: readers pair them by it
         stamp = dict(revision=self.revision, scene_revision=self.scene_revision)
         now = self.now()
-        self.publish(topics.image_topic(name), m.Image(header=m.Header(stamp=now), camera=cam,
-                                                       image=rgb, **stamp))
-        self.publish(topics.depth_topic(name), m.Depth(header=m.Header(stamp=now), camera=cam,
-                                                       depth=depth, ids=ids, **stamp))
+        self.publish(topics.agent_topic(agent, topics.image_topic(name)),
+                     m.Image(header=m.Header(stamp=now), camera=cam, image=rgb, **stamp))
+        self.publish(topics.agent_topic(agent, topics.depth_topic(name)),
+                     m.Depth(header=m.Header(stamp=now), camera=cam, depth=depth, ids=ids,
+                             **stamp))
 
     def _warn(self, key: str, text: str) -> None:
         if key not in self._warned:
             self._warned.add(key)
             self.log.warning("%s", text)
+
+
+def agents_of(scene: Scene, head: HeadDescription, agent_name: str,
+              log: logging.Logger) -> tuple[Scene, list[str]]:
+    """``scene`` with each avatar an agent of the group: the agent's head description
+    ``head`` on each (control moves them with it), and the names of those that can be
+    agents. An avatar not seated upright at floor height (z = 0, turned about +z only) has no
+    body odometry to give its nodes: it stays a puppet, with an error naming it."""
+    if agent_name in {av.name for av in scene.avatars} | {o.name for o in scene.objects}:
+        raise SceneError(f"agent_name {agent_name!r} is already the name of something in the "
+                         "scene: the agent needs a name of its own among the participants")
+    avatars, agents = [], []
+    for av in scene.avatars:
+        upright = (abs(av.base[2, 3]) < 1e-9 and np.allclose(av.base[2, :3], (0, 0, 1))
+                   and np.allclose(av.base[:2, 2], 0))
+        if not upright:
+            log.error("avatar %s cannot be an agent: its seat is not upright at floor height "
+                      "(z = 0 m, turned about +z only); it stays a puppet "
+                      "(/avatars/%s/joint_states)", av.name, av.name)
+            avatars.append(av)
+            continue
+        agents.append(av.name)
+        avatars.append(dataclasses.replace(av, head=head))
+    return dataclasses.replace(scene, avatars=tuple(avatars)), agents
 
 
 def _point(value: list, name: str) -> list[float] | None:

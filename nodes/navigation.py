@@ -182,7 +182,8 @@ class NavigationNode(Node):
             return
         s = self.body.state
         try:
-            self.nav.set_scene(msg.objects, (s.x, s.y))
+            # the agent's own body (in a group's scene, for the others) is no obstacle
+            self.nav.set_scene([o for o in msg.objects if o.id != m.SELF_ID], (s.x, s.y))
         except ValueError as exc:
             self.log.error("/env/scene revision %d: %s; keeping the previous map",
                            msg.revision, exc)

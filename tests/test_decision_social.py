@@ -4,6 +4,7 @@ gaze and joint attention never lock two participants onto each other."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -11,8 +12,16 @@ import pytest
 
 from cambio import messages as m
 from cambio.decision.core import AvatarJoints
-from cambio.decision.social import Look, SocialGaze, SocialInputs, SocialTiming, look_of_gaze
+from cambio.decision.social import (
+    Look,
+    SocialGaze,
+    SocialInputs,
+    SocialTiming,
+    look_of_gaze,
+    named,
+)
 from cambio.kinematics import JOINT_NAMES, HeadDescription, body_pose, eye_axes, tilt_pose
+from cambio.render.scene_message import scene_message
 from tests.test_decision_core import BODY, DT, MEETING, PARTICIPANTS, Sim, requests
 
 TIMING = SocialTiming()
@@ -207,3 +216,60 @@ def test_social_mode_asks_again_after_a_failed_look_and_not_after_a_fixation() -
     assert [r.object for r in again] == ["bob"]
     sim.answer(again[0])
     assert requests(sim.run(1.0)) == []  # fixated: it keeps looking, nothing new to ask
+
+
+# --- agents of a group ---------------------------------------------------------------------
+
+
+def agents_sim(me: str) -> Sim:
+    """The social mode of agent ``me`` of a group: the scene has the main agent in it (as
+    the environment publishes it with agents), and nobody is moved by this core."""
+    sim = Sim("social", agents=True, agent_name=me)
+    agent = dataclasses.replace(MEETING.avatars[0], name="agent", base=body_pose(*BODY),
+                                joints=dict.fromkeys(JOINT_NAMES, 0.0))
+    sim.core.on_scene(scene_message(MEETING, sim.joints, sim.revision, 1, agent))
+    seat = MEETING.avatar(me).base  # where the environment seats it: its body's odometry
+    sim.core.on_odometry(m.BodyOdometry(header=m.Header(stamp=sim.now), x=seat[0, 3],
+                                        y=seat[1, 3], yaw=np.arctan2(seat[1, 0], seat[0, 0])),
+                         sim.now)
+    return sim
+
+
+def test_an_agent_of_a_group_moves_nobody_and_reads_the_others_gazes() -> None:
+    sim = agents_sim("bob")
+    mode = sim.core.mode
+    assert sorted(av.name for av in mode.participants) == ["agent", "alice", "carol"]
+    assert sim.core.peers() == {"agent": "//gaze/state", "alice": "//alice/gaze/state",
+                                "carol": "//carol/gaze/state"}
+    assert sim.core.advertises() == []
+    out = sim.run(2.0)
+    assert not [o for o in out if isinstance(o, AvatarJoints)]
+    # mutual gaze: carol fixates bob's face, without naming it (a world request): bob looks back
+    bob = MEETING.avatar("bob")
+    face = bob.face_point(sim.joints["bob"])
+    sim.core.on_peer_gaze("carol", m.GazeState(phase="fixated", fixation=list(face + 0.05)))
+    sim.run(TIMING.max_on_target_s + 0.1)
+    assert mode.own.look == Look(name="carol", why="mutual")
+    # a name that is no other participant (bob's own, a stranger's) is not read
+    sim.core.on_peer_gaze("bob", m.GazeState(phase="fixated", object="alice"))
+    sim.core.on_peer_gaze("zed", m.GazeState(phase="fixated", object="alice"))
+    assert set(mode.seen) == {"carol"}
+
+
+def test_the_listeners_of_a_group_follow_the_speakers_published_gaze() -> None:
+    sim = agents_sim("alice")
+    speak(sim, "bob")
+    sim.run(0.2)
+    assert sim.core.mode.own.look == Look(name="bob", why="speaker")
+    sim.core.on_peer_gaze("bob", m.GazeState(phase="fixated", object="carol"))
+    sim.run(TIMING.listen_s)  # the glance: where the speaker looks
+    assert sim.core.mode.own.look == Look(name="carol", why="joint", following="bob")
+
+
+def test_a_point_near_a_face_is_a_look_at_that_face() -> None:
+    faces = {"bob": (2.0, 0.0, 0.1), "carol": (1.0, -1.0, 0.1)}
+    assert named(Look(point=(2.05, 0.05, 0.1), why="joint"), faces) == Look(name="bob",
+                                                                            why="joint")
+    away = Look(point=(1.0, 0.0, -0.3))
+    assert named(away, faces) == away
+    assert named(Look(name="carol"), faces) == Look(name="carol")

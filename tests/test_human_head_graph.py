@@ -19,10 +19,11 @@ import numpy as np
 import pytest
 
 from cambio import messages as m
-from cambio.kinematics import HeadDescription, eye_axes, eye_errors, joint_vector
+from cambio.kinematics import HeadDescription, eye_errors, joint_vector
 from cambio.messages import topics
 from cambio.render.scene_message import avatars
 from cambio.runtime import GraphClient
+from tests.support.geometry import eyes_off_deg
 from tests.support.graph import LIGHT_RATES, LaunchedGraph, graph_env, launched
 
 pytestmark = pytest.mark.processes
@@ -86,16 +87,6 @@ def test_the_speaking_agent_fixates_each_avatar_with_a_persons_eye_range(graph) 
     # the meeting's participants sit far to the sides: a person's eyes take a share beyond
     # the default head's ±15° before the head turns the rest
     assert widest > math.radians(15.0)
-
-
-def eyes_off_deg(av, point: np.ndarray) -> float:
-    """The larger angle (deg) between avatar ``av``'s eye axes (at its scene joints) and
-    ``point``."""
-    worst = 0.0
-    for centre, axis in eye_axes(av.head, av.joints, av.base).values():
-        to = (point - centre) / np.linalg.norm(point - centre)
-        worst = max(worst, math.degrees(math.acos(float(np.clip(axis @ to, -1.0, 1.0)))))
-    return worst
 
 
 def test_when_bob_speaks_the_agent_and_the_others_look_at_his_face(graph) -> None:

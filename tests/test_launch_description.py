@@ -265,6 +265,64 @@ def test_include_errors_name_the_including_file(tmp_path: Path) -> None:
                      ("main.yaml", "include[2].file")]
 
 
+def test_for_each_includes_a_file_once_per_value_and_avatars_names_a_scenes_avatars(
+        tmp_path: Path) -> None:
+    write(tmp_path, "one.yaml", """\
+        arguments: [{name: name}, {name: rate, default: 2}]
+        namespace: $(arg name)
+        nodes: [{name: counter, type: demo_counter, parameters: {rate_hz: $(arg rate)},
+                 remap: {/demo/count: //demo/count}}]
+        """)
+    path = write(tmp_path, "main.yaml", """\
+        arguments: [{name: names, default: [a, b]}, {name: scene, default: meeting},
+                    {name: alone, default: false}]
+        include:
+          - {file: one.yaml, for_each: {name: $(arg names)}, arguments: {rate: 5}}
+          - {file: one.yaml, for_each: {name: $(avatars scene)}, unless: $(arg alone)}
+        """)
+    nodes = {n.full_name: n for n in load_launch(path).nodes}
+    assert list(nodes) == ["a/counter", "b/counter", "alice/counter", "bob/counter",
+                           "carol/counter"]
+    assert nodes["a/counter"].parameters == {"rate_hz": 5.0}
+    assert nodes["bob/counter"].parameters == {"rate_hz": 2.0}
+    assert nodes["bob/counter"].remap == {"/demo/count": "//demo/count"}
+    assert list({n.full_name for n in load_launch(path, {"alone": "true",
+                                                         "names": "[x]"}).nodes}) == ["x/counter"]
+    default = load_launch(path, {"alone": "true", "names": "[]", "scene": ""}).nodes
+    assert default == ()  # the default scene has no avatars: nothing for each
+
+
+def test_for_each_unless_and_avatars_name_what_is_wrong(tmp_path: Path) -> None:
+    write(tmp_path, "one.yaml", "arguments: [{name: name}]\nnodes: []\n")
+    path = write(tmp_path, "main.yaml", """\
+        arguments: [{name: scene, default: nowhere.yaml}]
+        include:
+          - {file: one.yaml, for_each: {name: 3}}
+          - {file: one.yaml, for_each: {name: [a], other: [b]}}
+          - {file: one.yaml, for_each: {name: $(avatars scene)}}
+          - {file: one.yaml, for_each: {name: $(avatars nothing)}}
+          - {file: one.yaml, unless: maybe}
+        """)
+    found: dict[str, str] = {}
+    for _, key, message in problems(path):
+        found[key] = found.get(key, "") + message + "\n"
+    assert "expected a list of values, got int 3" in found["include[0].for_each.name"]
+    assert "expected one argument and its values" in found["include[1].for_each"]
+    assert "$(avatars scene)" in found["include[2].for_each.name"]
+    assert "nowhere.yaml" in found["include[2].for_each.name"]
+    assert "$(avatars nothing): no such argument" in found["include[3].for_each.name"]
+    assert "expected true or false, got 'maybe'" in found["include[4].unless"]
+
+
+def test_a_graph_wide_remap_leaves_the_namespace() -> None:
+    from cambio.runtime.wiring import resolve_topic
+
+    assert resolve_topic("/env/scene", {"/env/scene": "//env/scene"}, "/bob") == "/env/scene"
+    assert resolve_topic("//alice/gaze/state", {}, "/bob") == "/alice/gaze/state"
+    assert resolve_topic("/gaze/state", {}, "/bob") == "/bob/gaze/state"
+    assert resolve_topic("//gaze/state", {}, "") == "/gaze/state"
+
+
 def test_include_cycle(tmp_path: Path) -> None:
     write(tmp_path, "a.yaml", "include: [{file: b.yaml}]\n")
     write(tmp_path, "b.yaml", "include: [{file: a.yaml}]\n")

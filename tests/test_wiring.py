@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fnmatch
 import importlib.util
 from pathlib import Path
 
@@ -22,11 +23,19 @@ FED_FROM_OUTSIDE = {
     "/camera/state": "the camera node, in a graph launched with real cameras (cameras:=FILE)",
     "/meeting/speaker": "the floor node of `cambio launch meeting` (cambio speak NAME); in a "
                         "graph without one, decision mode social has nobody speaking",
+    "/*/head/joint_states": "the agents of a group (launch meeting agents:=true): each agent's "
+                            "control node, under its namespace; none in a graph of one agent",
+    "/*/gaze/state": "the agents of a group: each agent's control and perception nodes",
+    "/*/camera/state": "an agent of a group has rendered eyes: its perception's subscription "
+                       "for real cameras is fed by none",
+    "/*/navigation/state": "an agent of a group has no navigation node: only the main agent "
+                           "tours (its decision subscribes it in mode tour alone)",
 }
 """Topics a packaged graph subscribes to that no node of it publishes, and who feeds them."""
 
 COMPLETE_GRAPHS = (("default", {}), ("default", {"viewer": "false", "decision_mode": "idle"}),
-                   ("default", {"record": "run.mcap"}), ("meeting", {}), ("dynamixel", {}),
+                   ("default", {"record": "run.mcap"}), ("meeting", {}),
+                   ("meeting", {"agents": "true"}), ("dynamixel", {}),
                    ("dynamixel", {"cameras": "stereo.yaml"}), ("tour", {}), ("demo", {}))
 """Packaged launch files that are a whole graph (the others are parts that these include)."""
 
@@ -104,13 +113,15 @@ def test_every_declared_handler_of_a_packaged_node_is_one_of_its_methods(type_na
 @pytest.mark.parametrize("file,args", COMPLETE_GRAPHS)
 def test_every_subscription_of_a_whole_graph_has_a_publisher(file, args) -> None:
     graph = build_graph(load_launch(file, args))
-    orphans = {s.topic for s in graph.unpublished()}
-    assert orphans <= set(FED_FROM_OUTSIDE), f"{file} {args}: nobody publishes {orphans}"
+    orphans = {s.topic for s in graph.unpublished()
+               if not any(fnmatch.fnmatchcase(s.topic, fed) for fed in FED_FROM_OUTSIDE)}
+    assert not orphans, f"{file} {args}: nobody publishes {orphans}"
 
 
 def test_the_exceptions_are_still_needed() -> None:
-    used = {s.topic for file, args in COMPLETE_GRAPHS
-            for s in build_graph(load_launch(file, args)).unpublished()}
+    used = {fed for file, args in COMPLETE_GRAPHS
+            for s in build_graph(load_launch(file, args)).unpublished()
+            for fed in FED_FROM_OUTSIDE if fnmatch.fnmatchcase(s.topic, fed)}
     assert used == set(FED_FROM_OUTSIDE)
 
 

@@ -123,6 +123,15 @@ class DecisionCore:
         and search results (a tour's goals, the participants' joints)."""
         return self.mode.advertises()
 
+    def peers(self) -> dict[str, str]:
+        """The other agents of a group whose gaze states the current mode reads: name →
+        graph-wide topic."""
+        return self.mode.peers()
+
+    def on_peer_gaze(self, name: str, msg: m.GazeState) -> None:
+        """Agent ``name``'s gaze state (what it looks at)."""
+        self.mode.on_peer_gaze(name, msg)
+
     # --- inputs ----------------------------------------------------------------------------
 
     def on_scene(self, msg: m.Scene) -> None:

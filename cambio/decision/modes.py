@@ -44,12 +44,20 @@ from cambio import messages as m
 from cambio.decision.attention import Attending
 from cambio.decision.meeting import face_toward
 from cambio.decision.memory import Outcome
-from cambio.decision.social import Look, SocialGaze, SocialInputs, SocialTiming
+from cambio.decision.social import (
+    Look,
+    SocialGaze,
+    SocialInputs,
+    SocialTiming,
+    look_of_gaze,
+    named,
+)
 from cambio.decision.tour import Tour
 from cambio.kinematics import JOINT_NAMES, tilt_pose
 from cambio.messages import topics
 from cambio.render.scene import AvatarSpec
 from cambio.render.scene_message import avatars
+from cambio.runtime.wiring import graph_wide
 
 if TYPE_CHECKING:
     from cambio.decision.core import DecisionCore, Output
@@ -116,6 +124,14 @@ class Mode:
 
     def on_speaker(self, msg: m.Speaker) -> None:
         pass
+
+    def peers(self) -> dict[str, str]:
+        """The other agents of a group whose gaze the mode reads: name → graph-wide gaze
+        state topic (``//bob/gaze/state``)."""
+        return {}
+
+    def on_peer_gaze(self, name: str, msg: m.GazeState) -> None:
+        """Agent ``name``'s gaze state (one of :meth:`peers`)."""
 
     def tick(self, now: float) -> list[Output]:
         """Work of the mode's own at each tick, whatever the request cycle is doing."""
@@ -229,10 +245,11 @@ class ParticipantHeads:
 
 def scene_participants(core: DecisionCore, msg: m.Scene, known: list[AvatarSpec]
                        ) -> list[AvatarSpec]:
-    """The avatars of scene ``msg`` (none, with a warning, when the scene lacks their poses);
-    a change of who is there is logged."""
+    """The avatars of scene ``msg`` but the agent itself (in a group's scene, the others see
+    it as an avatar named ``agent_name``); none, with a warning, when the scene lacks their
+    poses. A change of who is there is logged."""
     try:
-        participants = avatars(msg)
+        participants = [av for av in avatars(msg) if av.name != core.params["agent_name"]]
     except ValueError as exc:
         core.log.warning("/env/scene: %s; participants will not turn", exc)
         participants = []
@@ -262,11 +279,18 @@ class _Participants(Mode):
         return []
 
     def advertises(self) -> list[tuple[str, type[m.Message]]]:
+        if self.core.params["agents"]:
+            return []  # agents move themselves
         return [(topics.avatar_joint_states(av.name), m.JointState) for av in self.participants]
 
     def on_scene(self, msg: m.Scene) -> None:
         self.participants = scene_participants(self.core, msg, self.participants)
         self.heads.keep({av.name for av in self.participants})
+
+    def moves_participants(self) -> bool:
+        """Whether this node moves the participants: ``participants_look``, and they are
+        puppets, not agents."""
+        return self.core.params["participants_look"] and not self.core.params["agents"]
 
 
 class Meeting(_Participants, _Objects):
@@ -280,7 +304,7 @@ class Meeting(_Participants, _Objects):
         """The scene's revision once it shows every participant turned toward the agent
         (so the agent does not look at one still facing the table); 0 without
         ``participants_look``."""
-        if not self.core.params["participants_look"]:
+        if not self.moves_participants():
             return 0
         if self.core.scene is None or not self.heads.shown(self.participants):
             return None
@@ -290,7 +314,7 @@ class Meeting(_Participants, _Objects):
         """Each listened-to participant's joints facing the agent's face, when they changed
         or are due again."""
         core = self.core
-        if not core.params["participants_look"]:
+        if not self.moves_participants():
             return []
         face = agent_face(core, now)
         sent = (self.heads.toward(av, face, now) for av in self.participants
@@ -303,7 +327,9 @@ class Social(_Participants):
     looks at whoever speaks (``/meeting/speaker``), at its listeners in turn while it speaks,
     and by mutual gaze and joint attention while nobody does. With ``participants_look`` the
     scene's avatars follow the same rules (each its own :class:`SocialGaze`), the agent's
-    gaze seen from the looks it asked for. Fixations are not recognized in this mode."""
+    gaze seen from the looks it asked for. With ``agents`` the participants are agents of a
+    group that move themselves: what each looks at comes from its gaze state
+    (:meth:`peers`). Fixations are not recognized in this mode."""
 
     NAME = "social"
     FOLLOWS = (topics.SPEAKER, topics.JOINT_STATES, topics.BODY_ODOMETRY)
@@ -314,6 +340,7 @@ class Social(_Participants):
         self.timing = social_timing(core.params)
         self.own = SocialGaze(core.params["agent_name"], self.timing)
         self.moved: dict[str, SocialGaze] = {}  # the participants this node moves
+        self.seen: dict[str, m.GazeState] = {}  # the other agents' latest gaze states
         self.asked: Look | None = None  # the look last requested
         self.failed = False  # the last request was not fixated: ask again after the dwell
 
@@ -330,7 +357,23 @@ class Social(_Participants):
     def on_scene(self, msg: m.Scene) -> None:
         super().on_scene(msg)
         names = sorted(av.name for av in self.participants)
-        self.moved = {n: self.moved.get(n) or SocialGaze(n, self.timing) for n in names}
+        if self.moves_participants():
+            self.moved = {n: self.moved.get(n) or SocialGaze(n, self.timing) for n in names}
+        else:
+            self.moved = {}
+        self.seen = {n: state for n, state in self.seen.items() if n in names}
+
+    def peers(self) -> dict[str, str]:
+        if not self.core.params["agents"] or self.core.scene is None:
+            return {}
+        main = {o.name for o in self.core.scene.objects if o.id == m.SELF_ID}
+        return {av.name: graph_wide(topics.GAZE_STATE if av.name in main
+                                    else topics.agent_topic(av.name, topics.GAZE_STATE))
+                for av in self.participants}
+
+    def on_peer_gaze(self, name: str, msg: m.GazeState) -> None:
+        if any(av.name == name for av in self.participants):
+            self.seen[name] = msg
 
     def on_speaker(self, msg: m.Speaker) -> None:
         if msg.name != self.speaker:
@@ -344,16 +387,19 @@ class Social(_Participants):
         """Each participant's look (the moved ones' joints sent), then the agent's: a new
         request as soon as its target changes."""
         core = self.core
+        if not self.participants:
+            return []  # no scene yet, or nobody to attend to
         faces = {av.name: av.face_point(av.joints) for av in self.participants}
         faces[self.own.me] = agent_face(core, now)
         names = [self.own.me, *(av.name for av in self.participants)]
         middle = np.mean(list(faces.values()), axis=0)
         away = (float(middle[0]), float(middle[1]), float(middle[2]) - AWAY_BELOW_FACES_M)
-        gazes = {n: g.look for n, g in self.moved.items()}
+        gazes = {n: named(look_of_gaze(state, names), faces) for n, state in self.seen.items()}
+        gazes.update((n, g.look) for n, g in self.moved.items())
         gazes[self.own.me] = self.own.look
         seen = SocialInputs(self.speaker, names, gazes, away)
         out: list[Output] = []
-        if core.params["participants_look"]:
+        if self.moved:
             for av in self.participants:
                 look = self.moved[av.name].choose(now, seen)
                 point = faces.get(look.name) if look.name else look.point

@@ -32,6 +32,8 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 
+import numpy as np
+
 from cambio import messages as m
 
 POINT_TOLERANCE_M = 0.1
@@ -198,6 +200,23 @@ class SocialGaze:
             self.since = now
         self.look = new
         return self.look
+
+
+FACE_RADIUS_M = 0.15
+"""A gaze at a point this close to a participant's face is a look at that participant (m):
+an agent that fixates a face's surface without naming it (a world request) looks at her."""
+
+
+def named(look: Look, faces: Mapping[str, Sequence[float] | np.ndarray]) -> Look:
+    """``look``, as a look at the participant whose face (world point, m) its point lies
+    within :data:`FACE_RADIUS_M` of; unchanged when it lies near none."""
+    if look.point is None:
+        return look
+    near = [(math.dist(look.point, [float(x) for x in face]), name)
+            for name, face in faces.items()]
+    if near and min(near)[0] <= FACE_RADIUS_M:
+        return Look(name=min(near)[1], why=look.why, following=look.following)
+    return look
 
 
 def look_of_gaze(state: m.GazeState, participants: Sequence[str]) -> Look:

@@ -19,13 +19,18 @@ A launch file (``launch/demo.yaml`` is an example; the format is documented in
         host: head                # optional: the machine it runs on (cambio launch --host)
     include:
       - {file: other.yaml, arguments: {x: "1"}, namespace: robot2, host: workstation}
+      - {file: agent.yaml, for_each: {name: $(avatars scene)}, unless: $(arg alone)}
 
 Names: a node's full name is its namespace (without the leading slash), a slash and its name:
 ``robot2/counter``. Every topic a node uses is remapped first, then prefixed with the node's
-namespace: ``/demo/count`` → ``/robot2/demo/count``. Namespaces always nest (include, file,
-node, in that order).
+namespace: ``/demo/count`` → ``/robot2/demo/count``; a remap to ``//name`` leaves the topic
+graph-wide (``{/env/scene: //env/scene}``: the one scene, seen from any namespace). Namespaces
+always nest (include, file, node, in that order).
 
-``$(arg NAME)`` is replaced in every string value of ``nodes``, ``include`` and ``namespace``.
+``$(arg NAME)`` is replaced in every string value of ``nodes``, ``include`` and ``namespace``;
+``$(avatars NAME)`` by the list of the avatars' names of the scene argument NAME names. An
+include's ``for_each: {ARG: LIST}`` includes the file once per value of LIST, with argument
+ARG set to it. ``if``, ``if_set`` and ``unless`` keep or leave out a node or an include.
 As a whole value it becomes the argument's value itself (a YAML default keeps its type; a
 command-line value stays a string, which the parameter's declaration then coerces); inside a
 longer string it is interpolated as text.
@@ -60,19 +65,22 @@ from cambio.yamlfile import Loader, load_text, yaml_error_line
 
 PACKAGE = "cambio.launch"
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
-TOPIC_RE = re.compile(r"(/[A-Za-z0-9_]+)+")
+TOPIC_RE = re.compile(r"/?(/[A-Za-z0-9_]+)+")  # //x: graph-wide, outside the namespace
 SUBST_RE = re.compile(r"\$\(([^()]*)\)")
+SUBSTITUTIONS = ("arg", "avatars")
+"""``$(arg NAME)``: an argument's value; ``$(avatars NAME)``: the names of the avatars of the
+scene argument NAME names (a list)."""
 
 FILE_KEYS = ("arguments", "namespace", "nodes", "include")
 NODE_KEYS = ("name", "type", "parameters", "respawn", "required", "on_config_error", "remap",
-             "namespace", "host", "if", "if_set")
+             "namespace", "host", "if", "if_set", "unless")
 ON_CONFIG_ERROR = ("shutdown", "continue")
 """What the graph does when a node exits with status 2 (its configuration is wrong): shut down,
 or carry on without it."""
 ARGUMENT_KEYS = ("name", "default", "description")
 RESPAWN_KEYS = ("delay_s", "max_retries")
 MAX_RESPAWN_DELAY_S = 3600.0
-INCLUDE_KEYS = ("file", "arguments", "namespace", "host", "if", "if_set")
+INCLUDE_KEYS = ("file", "arguments", "namespace", "host", "if", "if_set", "unless", "for_each")
 VALUE_TYPES = (str, int, float, bool, list)
 
 
@@ -495,13 +503,35 @@ class _Loader:
             return
         own_ns = self.namespace(file, f"{key}.namespace", entry.get("namespace", ""))
         own_host = self.host(file, f"{key}.host", entry.get("host"))
-        self.load(path, given, _join(namespace, own_ns), stack, _Origin(file, key),
-                  own_host or host)
+        for each in self.for_each(file, key, entry):
+            self.load(path, {**given, **each}, _join(namespace, own_ns), stack,
+                      _Origin(file, key), own_host or host)
+
+    def for_each(self, file: str, key: str, entry: dict) -> list[dict[str, Any]]:
+        """An include's ``for_each: {ARG: [v1, v2, ...]}``: the arguments of each copy of the
+        included file (ARG = v1, then v2, ...); one copy with none when the key is absent. The
+        list may be a string that spells one (``$(arg names)`` given as ``names:="[a, b]"``)."""
+        if "for_each" not in entry:
+            return [{}]
+        raw = entry["for_each"]
+        if not isinstance(raw, dict) or len(raw) != 1:
+            self.report(file, f"{key}.for_each", "expected one argument and its values, as "
+                        f"{{name: [value, ...]}}, got {describe(raw)}")
+            return []
+        ((name, values),) = raw.items()
+        values = _scalar(values)
+        if not isinstance(values, list) or not all(isinstance(v, str | int | float)
+                                                   for v in values):
+            self.report(file, f"{key}.for_each.{name}", "expected a list of values, got "
+                        f"{describe(values)}")
+            return []
+        return [{name: v} for v in values]
 
     def condition(self, file: str, key: str, entry: dict) -> bool:
         """An entry's ``if``: true (the default) keeps it, false leaves it out; anything else
         is reported (and leaves it out). ``if_set``: kept only when the value (typically an
-        optional file argument, ``$(arg record)``) is not empty."""
+        optional file argument, ``$(arg record)``) is not empty. ``unless``: ``if``'s opposite,
+        true leaves it out."""
         value = _scalar(entry.get("if", True))
         if not isinstance(value, bool):
             self.report(file, f"{key}.if", f"expected true or false, got {value!r}")
@@ -512,7 +542,11 @@ class _Loader:
                 self.report(file, f"{key}.if_set", f"expected a value, got {describe(given)}")
                 return False
             value = value and given not in (None, "")
-        return value
+        unless = _scalar(entry.get("unless", False))
+        if not isinstance(unless, bool):
+            self.report(file, f"{key}.unless", f"expected true or false, got {unless!r}")
+            return False
+        return value and not unless
 
     def check_unique_names(self) -> None:
         first: dict[str, NodeDescription] = {}
@@ -605,16 +639,30 @@ class _Substituter:
 
     def lookup(self, body: str, key: str, value: str) -> Any:
         words = body.split()
-        if len(words) != 2 or words[0] != "arg":
+        if len(words) != 2 or words[0] not in SUBSTITUTIONS:
             self.loader.report(self.file, key, f"unknown substitution $({body}) in {value!r}; "
-                               "expected $(arg NAME)")
+                               "expected $(arg NAME) or $(avatars NAME)")
             return ""
-        if words[1] not in self.values:
-            self.loader.report(self.file, key, f"$(arg {words[1]}): no such argument; declared: "
-                               f"{_names(self.values)}{suggest(words[1], self.values)}")
+        kind, name = words
+        if name not in self.values:
+            self.loader.report(self.file, key, f"$({kind} {name}): no such argument; declared: "
+                               f"{_names(self.values)}{suggest(name, self.values)}")
             return ""
-        self.loader.substituted.setdefault((self.file, key), []).append(words[1])
-        return self.values[words[1]]
+        self.loader.substituted.setdefault((self.file, key), []).append(name)
+        if kind == "avatars":
+            return self.avatars(self.values[name], key, name)
+        return self.values[name]
+
+    def avatars(self, scene: Any, key: str, name: str) -> list[str]:
+        """The names of the avatars of the scene ``scene`` names (a file or a packaged
+        scene's name; '' = the default scene)."""
+        from cambio.render.scene import load_scene  # no GL: the scene file only
+
+        try:
+            return [av.name for av in load_scene(str(scene or "")).avatars]
+        except ConfigurationError as exc:
+            self.loader.report(self.file, key, f"$(avatars {name}): {exc}")
+            return []
 
 
 # ---------------------------------------------------------------------------- small helpers

@@ -91,6 +91,12 @@ covers the eyeball: at LID_OPEN_Z with the lids open (none of it), at LID_SHUT_Z
 it), linear in the opening between. The lid turns with the eye's tilt, as a person's does."""
 
 
+SELF_COLOR = (0.85, 0.68, 0.55)
+"""The skin of the agent's own head, as the overview (and the agents of a group) see it."""
+SELF_IRIS = (0.35, 0.25, 0.15)
+"""The irises of the agent's own eyes."""
+
+
 def lid_edge(opening: float) -> float:
     """The lid's edge height (eyeball radii, :data:`LID_OPEN_Z`) at ``opening`` (0 shut, 1
     open)."""
@@ -207,7 +213,7 @@ class Renderer:
         self._vaos: dict[str, tuple] = {}
         self._targets: dict[tuple[int, int], tuple] = {}
         self._static: list[_Item] = []
-        self._last_views: dict[tuple[str, bool], tuple[tuple, tuple]] = {}
+        self._last_views: dict[tuple[str, bool, str], tuple[tuple, tuple]] = {}
         self.ids = scene.object_ids()
         for obj in scene.objects:
             key = f"object:{obj.name}"
@@ -263,6 +269,15 @@ class Renderer:
         return {eye: camera_info(eye, width, height, fov_deg, optical_pose(pose), near, far)
                 for eye, pose in eye_poses(self.head, self.joints, self.base).items()}
 
+    def avatar_eye_cameras(self, avatar: str, width: int = 256, height: int = 256,
+                           fov_deg: float = 60.0, near: float = DEFAULT_NEAR,
+                           far: float = DEFAULT_FAR) -> dict[str, CameraInfo]:
+        """The ``left`` and ``right`` eye cameras of the avatar named ``avatar`` (an agent of a
+        group) at its current joints; KeyError for a name the scene has no avatar of."""
+        av = self.scene.avatar(avatar)
+        return {eye: camera_info(eye, width, height, fov_deg, optical_pose(pose), near, far)
+                for eye, pose in eye_poses(av.head, self.avatar_joints[avatar], av.base).items()}
+
     def body_camera(self, width: int = 128, height: int = 64, fov_deg: float = 100.0,
                     near: float = DEFAULT_NEAR, far: float = DEFAULT_FAR) -> CameraInfo:
         """The agent's ``body`` camera: at the body's origin, level, looking along the body's
@@ -309,38 +324,39 @@ class Renderer:
         fbo, depth_tex = self._draw_frame(camera, show_self)
         return self._read_color(fbo, camera), self._read_depth(depth_tex, camera)
 
-    def render_ids(self, camera: CameraInfo, show_self: bool = False,
+    def render_ids(self, camera: CameraInfo, show_self: bool = False, hide: str = "",
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(colour, depth, object ids H×W uint16) of one pass: each pixel's id is that of the
         object its colour and depth come from (0 = background, the agent's own head
-        :data:`cambio.messages.SELF_ID`). The arrays are read-only: while nothing the view
-        depends on changes, the same ones are handed out again (:meth:`_view_key`)."""
-        key = self._view_key(camera, show_self)
-        kept = self._last_views.get((camera.name, show_self))
+        :data:`cambio.messages.SELF_ID`). ``hide``: an avatar left out (the one whose eyes
+        ``camera`` is). The arrays are read-only: while nothing the view depends on changes,
+        the same ones are handed out again (:meth:`_view_key`)."""
+        key = self._view_key(camera, show_self, hide)
+        kept = self._last_views.get((camera.name, show_self, hide))
         if kept is not None and kept[0] == key:
             return kept[1]
-        fbo, depth_tex = self._draw_frame(camera, show_self)
+        fbo, depth_tex = self._draw_frame(camera, show_self, hide)
         ids = np.frombuffer(fbo.read(attachment=1, components=1, dtype="f4", alignment=1),
                             np.float32).reshape(camera.height, camera.width)[::-1]
         out = (self._read_color(fbo, camera), self._read_depth(depth_tex, camera),
                ids.astype(np.uint16))
         for array in out:
             array.flags.writeable = False  # handed out again while nothing changes
-        self._last_views[(camera.name, show_self)] = (key, out)
+        self._last_views[(camera.name, show_self, hide)] = (key, out)
         return out
 
-    def _view_key(self, camera: CameraInfo, show_self: bool) -> tuple:
+    def _view_key(self, camera: CameraInfo, show_self: bool, hide: str = "") -> tuple:
         """Everything a render of ``camera`` depends on: the camera, the agent's joints, lids
         and body, and the avatars' joints and lids (the scene itself is fixed for a renderer).
         An unchanged view is not drawn again (:meth:`render_ids` hands out its last images):
         a camera rendered at a steady rate while nothing moves costs no drawing."""
         return (camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy,
-                camera.near, camera.far, tuple(camera.pose), show_self,
+                camera.near, camera.far, tuple(camera.pose), show_self, hide,
                 tuple(self.joints.values()), self.eyelid, self.base.tobytes(),
                 tuple(tuple(j.values()) for j in self.avatar_joints.values()),
                 tuple(self.avatar_eyelids.values()))
 
-    def _draw_frame(self, camera: CameraInfo, show_self: bool) -> tuple:
+    def _draw_frame(self, camera: CameraInfo, show_self: bool, hide: str = "") -> tuple:
         fbo, _, _, depth_tex = self._target(camera.width, camera.height)
         fbo.use()
         # ids are float (exact below 2**24) so that clearing them is defined: all to 0, then
@@ -356,7 +372,7 @@ class Renderer:
         direction = np.asarray(light.direction, dtype=float)
         self.prog["u_light"].value = tuple(direction / np.linalg.norm(direction))
         self.prog["u_ambient"].value = light.ambient
-        for item in self._items(show_self):
+        for item in self._items(show_self, hide):
             self._draw(item, view_proj)
         return fbo, depth_tex
 
@@ -384,13 +400,14 @@ class Renderer:
         self._vaos.clear()
         self._targets.clear()
 
-    def _items(self, show_self: bool) -> list[_Item]:
+    def _items(self, show_self: bool, hide: str = "") -> list[_Item]:
         items = list(self._static)
         for av in self.scene.avatars:
-            items += self._avatar_items(av)
+            if av.name != hide:
+                items += self._avatar_items(av)
         if show_self:
-            items += avatar_parts(self.head, self.joints, self.base, (0.85, 0.68, 0.55),
-                                  (0.35, 0.25, 0.15), SELF_ID, self.eyelid)
+            items += avatar_parts(self.head, self.joints, self.base, SELF_COLOR, SELF_IRIS,
+                                  SELF_ID, self.eyelid)
         return items
 
     def _avatar_items(self, av: AvatarSpec) -> list[_Item]:

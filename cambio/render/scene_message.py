@@ -18,8 +18,11 @@ from .scene import AvatarSpec, Scene
 
 
 def scene_message(scene: Scene, avatar_joints: Mapping[str, Mapping[str, float]],
-                  revision: int, scene_revision: int) -> m.Scene:
-    """The message of ``scene`` with each avatar at ``avatar_joints[name]`` (rad)."""
+                  revision: int, scene_revision: int, agent: AvatarSpec | None = None
+                  ) -> m.Scene:
+    """The message of ``scene`` with each avatar at ``avatar_joints[name]`` (rad), and the
+    agent itself as the avatar ``agent`` (id :data:`cambio.messages.SELF_ID`; an agent of a
+    group, that the others see and name) when given."""
     ids = scene.object_ids()
     objects = [m.SceneObject(name=o.name, shape=o.shape, position=[float(x) for x in o.position],
                              size=list(o.dims), color=list(o.color), id=ids[o.name],
@@ -30,6 +33,12 @@ def scene_message(scene: Scene, avatar_joints: Mapping[str, Mapping[str, float]]
             name=av.name, shape="avatar", position=[float(x) for x in av.face_point(joints)],
             color=list(av.color), id=ids[av.name], pose=_flat(av.base), head=head_info(av.head),
             joints=joints))
+    if agent is not None:
+        objects.append(m.SceneObject(
+            name=agent.name, shape="avatar", position=[float(x) for x in
+                                                       agent.face_point(agent.joints)],
+            color=list(agent.color), id=m.SELF_ID, pose=_flat(agent.base),
+            head=head_info(agent.head), joints={n: float(v) for n, v in agent.joints.items()}))
     return m.Scene(objects=objects, revision=revision, scene_revision=scene_revision)
 
 

@@ -5,10 +5,10 @@ from .node import Node, master_endpoint
 from .operations import GetParam, Info, ListParams, OperationError, SetParam
 from .params import Param, ParamError, resolve_params
 from .registry import Registry
-from .wiring import ANY, KeepAll, Latest, Pub, QueuePolicy, Sub, WiringError
+from .wiring import ANY, KeepAll, Latest, Pub, QueuePolicy, Sub, WiringError, graph_wide
 
 __all__ = [
     "ANY", "GetParam", "GraphClient", "Info", "KeepAll", "Latest", "ListParams", "Node",
     "OperationError", "Param", "ParamError", "Pub", "QueuePolicy", "Registry", "SetParam",
-    "Sub", "WiringError", "master_endpoint", "resolve_params",
+    "Sub", "WiringError", "graph_wide", "master_endpoint", "resolve_params",
 ]

@@ -112,9 +112,24 @@ def check_hand_subscription(node_class: type, topic: str) -> None:
                               f"handler)")
 
 
+GRAPH_WIDE_PREFIX = "//"
+"""A topic named ``//x/y`` (as a node names it, or as a remap's target) is the graph-wide
+``/x/y`` whatever the node's namespace: the one scene every agent of a group sees
+(``//env/scene``), another agent's topics (``//bob/gaze/state``)."""
+
+
+def graph_wide(topic: str) -> str:
+    """The name that reaches graph-wide ``topic`` (``/env/scene`` → ``//env/scene``) from a
+    node in any namespace."""
+    return "/" + topic
+
+
 def resolve_topic(name: str, remap: Mapping[str, str], namespace: str) -> str:
-    """The graph-wide name of a node's topic ``name``: remapped, then under ``namespace``."""
+    """The graph-wide name of a node's topic ``name``: remapped, then under ``namespace``,
+    unless the (remapped) name is graph-wide (:data:`GRAPH_WIDE_PREFIX`)."""
     name = remap.get(name, name)
+    if name.startswith(GRAPH_WIDE_PREFIX):
+        return name[1:]
     return f"{namespace}{name}" if namespace else name
 
 

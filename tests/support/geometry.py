@@ -1,18 +1,19 @@
 """Analytic surfaces of a scene, from its specification rather than from rendered images: the
 distance (m) from world points to each object's surface (planes, boxes, spheres, cylinders;
 an avatar as the union of its torso box, neck cylinder, head ellipsoid and eyeballs at its
-joints)."""
+joints); and how far an avatar's eyes look from a point."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
 
-from cambio.kinematics import HeadDescription
+from cambio.kinematics import HeadDescription, eye_axes
 from cambio.messages import SELF_NAME
 from cambio.render.renderer import NECK_SIZE, TORSO_SIZE, avatar_parts
-from cambio.render.scene import Scene
+from cambio.render.scene import AvatarSpec, Scene
 
 
 def _local(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -79,3 +80,13 @@ def distances(scene: Scene, points: np.ndarray,
     if agent_joints is not None:
         out[SELF_NAME] = head_distance(HeadDescription(), agent_joints, np.eye(4), points)
     return out
+
+
+def eyes_off_deg(av: AvatarSpec, point: np.ndarray) -> float:
+    """The larger angle (deg) between avatar ``av``'s eye axes (at its joints ``av.joints``,
+    on its base) and the world point ``point`` (m)."""
+    worst = 0.0
+    for centre, axis in eye_axes(av.head, av.joints, av.base).values():
+        to = (point - centre) / np.linalg.norm(point - centre)
+        worst = max(worst, math.degrees(math.acos(float(np.clip(axis @ to, -1.0, 1.0)))))
+    return worst

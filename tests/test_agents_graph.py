@@ -1,0 +1,128 @@
+"""Every participant an agent: `cambio launch meeting agents:=true` in real processes. Each
+avatar (alice, bob, carol) runs its own perception, decision and control under its namespace,
+sees the others through its own rendered eyes, and all four agents (the main one too) attend
+socially. After `cambio speak NAME` every other agent ends fixated on NAME's face: its
+``GazeState.object`` names NAME, and the test checks on the scene's geometry (the avatars at
+the joints /env/scene gives, the main agent among them) that its eyes point at that face."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from cambio import messages as m
+from cambio.messages import topics
+from cambio.render.scene_message import avatars
+from cambio.runtime import GraphClient
+from tests.support.geometry import eyes_off_deg
+from tests.support.graph import LIGHT_RATES, LaunchedGraph, graph_env, launched
+
+pytestmark = pytest.mark.processes
+
+AGENTS = ("agent", "alice", "bob", "carol")
+"""The main agent (root namespace, named ``agent``) and the meeting scene's three avatars."""
+NODES = {"environment", "perception", "control", "decision", "floor",
+         *(f"{a}/{n}" for a in AGENTS[1:] for n in ("perception", "decision", "control"))}
+LOOK_TOL_DEG = 1.0
+"""Both eyes' axes this close to the speaker's face point (deg)."""
+FACE_TOL_M = 0.15
+"""A fixation this close to the speaker's face point is on his head (m)."""
+
+
+@pytest.fixture(scope="module")
+def graph() -> Iterator[LaunchedGraph]:
+    with launched("meeting", {"agents": "true", **LIGHT_RATES}) as graph:
+        graph.wait_for_nodes(NODES, timeout=60)
+        yield graph
+
+
+def speak(graph: LaunchedGraph, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "cambio.cli.main", "speak", *args,
+                           "--timeout", "30"], env=graph_env(graph.master),
+                          capture_output=True, text=True, timeout=60)
+
+
+def gaze_topic(agent: str) -> str:
+    return topics.agent_topic("" if agent == "agent" else agent, topics.GAZE_STATE)
+
+
+def all_look_at(c: GraphClient, speaker: str, timeout: float) -> dict[str, float]:
+    """Wait until every agent but ``speaker`` has fixated ``speaker`` (its last gaze state:
+    fixated, object ``speaker``, the fixation within :data:`FACE_TOL_M` of his face) and a
+    scene shows each one's eyes on his face; each listener's eye error then (deg)."""
+    listeners = [a for a in AGENTS if a != speaker]
+    deadline = time.monotonic() + timeout
+    last: dict[str, m.GazeState] = {}
+    off: dict[str, float] = {}
+    while True:
+        assert time.monotonic() < deadline, (
+            f"not every agent looks at {speaker}: eyes off his face by {off} deg; last gaze "
+            f"states {[(a, s.phase, s.object) for a, s in last.items()]}")
+        scene = c.wait_for(topics.SCENE, timeout=10, msg_type=m.Scene)
+        for a in listeners:
+            inbox = c.inbox[c.topic(gaze_topic(a))]
+            if inbox:
+                last[a] = inbox[-1]
+                inbox.clear()
+        byname = {av.name: av for av in avatars(scene)}
+        face = byname[speaker].face_point(byname[speaker].joints)
+        off = {a: eyes_off_deg(byname[a], face) for a in listeners}
+        fixated = all(a in last and last[a].phase == m.Phase.FIXATED
+                      and last[a].object == speaker
+                      and np.linalg.norm(np.array(last[a].fixation) - face) < FACE_TOL_M
+                      for a in listeners)
+        if fixated and max(off.values()) < LOOK_TOL_DEG:
+            return off
+
+
+def test_after_each_speaker_every_other_agent_fixates_his_face(graph) -> None:
+    with GraphClient(master=graph.master) as c:
+        c.subscribe(topics.SCENE, m.Scene)
+        for a in AGENTS:
+            c.subscribe(gaze_topic(a), m.GazeState)
+        for speaker in ("bob", "carol", "agent"):
+            done = speak(graph, speaker)
+            assert done.returncode == 0 and done.stdout.strip() == f"speaker: {speaker}", \
+                done.stdout + done.stderr
+            off = all_look_at(c, speaker, timeout=40)
+            assert set(off) == set(AGENTS) - {speaker}
+
+
+def test_each_agent_sees_through_its_own_eyes(graph) -> None:
+    """bob's eyes are rendered from his seat: his cameras sit at his face, his own head is
+    not in his images, and the main agent (named in /env/scene) is."""
+    with GraphClient(master=graph.master) as c:
+        c.subscribe(topics.SCENE, m.Scene)
+        c.subscribe("/bob/env/left/depth", m.Depth)
+        scene = c.wait_for(topics.SCENE, timeout=10, msg_type=m.Scene)
+        depth = c.wait_for("/bob/env/left/depth", timeout=10, msg_type=m.Depth)
+    byname = {o.name: o for o in scene.objects}
+    eye = depth.camera.pose_matrix()[:3, 3]
+    assert np.linalg.norm(eye - np.array(byname["bob"].position)) < 0.06  # half the eyes' gap
+    assert byname["agent"].id == m.SELF_ID and byname["agent"].shape == "avatar"
+    seen = set(np.unique(depth.ids).tolist())
+    assert byname["bob"].id not in seen
+    assert byname["table"].id in seen
+
+
+def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:
+    done = speak(graph, "alice")
+    assert done.returncode == 0, done.stdout + done.stderr
+    with GraphClient(master=graph.master) as c:
+        pid = c.graph_nodes()["bob/control"]["pid"]
+        os.kill(pid, signal.SIGKILL)
+        deadline = time.monotonic() + 30
+        while c.graph_nodes().get("bob/control", {}).get("pid") in (pid, None):
+            assert time.monotonic() < deadline, "bob/control was not respawned"
+            c.spin_for(0.2)
+        c.subscribe(topics.SCENE, m.Scene)
+        for a in AGENTS:
+            c.subscribe(gaze_topic(a), m.GazeState)
+        all_look_at(c, "alice", timeout=40)
