@@ -8,7 +8,7 @@ arguments:
   - {name: name, description: "the agent's name: an avatar of the scene"}
   - {name: head, default: "", description: "head description file, or a packaged head's name (every agent of a group has the main agent's)"}
   - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis, thesis_literal or human"}
-  - {name: control_rate_hz, default: 50.0, description: "the agent's control rate (Hz)"}
+  - {name: control_rate_hz, default: 25.0, description: "the agent's control rate (Hz): how often its movement is sampled; its eyes are rendered at 15–30 Hz"}
   - {name: mode, default: social, description: "the agent's decision mode"}
 
 namespace: $(arg name)
@@ -25,11 +25,11 @@ nodes:
     type: decision
     respawn: {delay_s: 1.0, max_retries: 5}
     parameters: {mode: $(arg mode), agent_name: $(arg name), agents: true, head: $(arg head),
-                 recognize: false}
+                 recognize: false, rate_hz: 10.0}
     remap: {/env/scene: //env/scene, /meeting/speaker: //meeting/speaker}
 
   - name: control
     type: control
     respawn: {delay_s: 0.5, max_retries: 5}
     parameters: {backend: sim, head: $(arg head), policy: $(arg policy),
-                 rate_hz: $(arg control_rate_hz)}
+                 rate_hz: $(arg control_rate_hz), gaze_state_rate_hz: 10.0}

@@ -29,7 +29,7 @@ arguments:
   - {name: recognize, default: "true", description: "recognize (or learn) each participant's face"}
   - {name: memory_file, default: "", description: "associative memory file (JSON) kept across runs ('' = none)"}
   - {name: agents, default: false, description: "every participant is an agent with its own perception, decision and control (mode social for all)"}
-  - {name: agents_control_rate_hz, default: 50.0, description: "with agents: each participant's control rate (Hz)"}
+  - {name: agents_control_rate_hz, default: 25.0, description: "with agents: each participant's control rate (Hz)"}
 
 include:
   - file: default.yaml

@@ -55,6 +55,7 @@ Timing parameters (main-sequence slope, neck duration, thresholds...) are those 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from typing import Any
 
@@ -155,6 +156,10 @@ class ControlNode(Node):
               "eyelid opening)"),
         Param("idle_seed", int, 0, "seed of the idle gaze and the blinks (0: a new sequence "
               "at each start)", min=0, live=False),
+        Param("gaze_state_rate_hz", float, 0.0, "how often an unchanged /gaze/state is "
+              "repeated (Hz; 0: every period); a new phase, request, object or event goes out "
+              "at once. An agent of a group (launch/agent.yaml) sends 10 Hz: every other "
+              "agent reads it", min=0.0, live=False),
         *TIMING_PARAMS,
         *HUMAN_PARAMS,
     )
@@ -166,6 +171,8 @@ class ControlNode(Node):
         self._backend: Backend | None = None  # opened by on_start
         self._loop: ControlLoop | None = None
         self.body = BodyTracker(self.params["odometry_extrapolation_s"])
+        self._gaze_key: tuple = ()  # the last gaze state's (phase, request, object) sent
+        self._gaze_sent = -math.inf  # when (monotonic s)
         self._held: tuple[list[float], int] | None = None  # a target held for a silent source
         self._target: tuple[list[float], int] | None = None  # the latest valid target, its id
         self._target_object: tuple[list[float] | None, str] = (None, "")  # point, its object
@@ -330,8 +337,22 @@ class ControlNode(Node):
         target = out.status.target
         same = target is not None and point is not None and np.allclose(target, point,
                                                                          rtol=0.0, atol=1e-9)
-        for msg in gaze_messages(out.status, name if same else ""):
-            self.publish(topics.GAZE_STATE, msg)
+        messages = gaze_messages(out.status, name if same else "")
+        if self._gaze_due(messages):
+            for msg in messages:
+                self.publish(topics.GAZE_STATE, msg)
+
+    def _gaze_due(self, messages: list[m.GazeState]) -> bool:
+        """Whether this period's gaze states go out (``gaze_state_rate_hz``): always with an
+        event or a change of phase, request or object, else at that rate."""
+        rate, now = self.params["gaze_state_rate_hz"], time.monotonic()
+        first = messages[0]
+        key = (first.phase, first.request_id, first.object)
+        due = (rate <= 0 or key != self._gaze_key or any(msg.event for msg in messages)
+               or now - self._gaze_sent >= 1.0 / rate)
+        if due:
+            self._gaze_key, self._gaze_sent = key, now
+        return due
 
     def _body_at_reading(self) -> BodyState:
         """The body when the joints were read: that time stamps the joint state too."""

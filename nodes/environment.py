@@ -78,7 +78,7 @@ from cambio.runtime import Latest, Node, Param, ParamError, Pub, Sub
 SCENE_PARAMS = ("scene", "head")
 SEAT_RATE_HZ = 2.0
 """How often each agent's seat (``/<name>/body/odometry``) is published (Hz)."""
-AGENTS_SCENE_RATE_HZ = 5.0
+AGENTS_SCENE_RATE_HZ = 2.0
 """How often ``/env/scene`` is republished while agents move (Hz): their faces' positions."""
 
 
@@ -243,7 +243,7 @@ class EnvironmentNode(Node):
 
     def _on_agent_joints(self, msg: m.JointState, agent: str) -> None:
         """An agent's own joints: its avatar moves (no new world revision: agents move all
-        the time), seen in the next renders and in /env/scene within a fifth of a second."""
+        the time), seen in the next renders and in /env/scene within half a second."""
         if len(msg.name) != len(msg.position):
             self._warn(agent, f"joint state for agent {agent} has {len(msg.name)} names but "
                               f"{len(msg.position)} positions; ignored")

@@ -210,6 +210,9 @@ class Renderer:
         self.avatar_eyelids = {a.name: 1.0 for a in scene.avatars}
         self.ctx = shared_context()
         self.prog = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
+        self._uniforms = {name: self.prog[name] for name in (
+            "u_mvp", "u_normal", "u_color", "u_id", "u_eye", "u_iris", "u_lid", "u_skin")}
+        self._parts: dict[str, tuple[tuple, list[_Item]]] = {}  # avatar -> (state, parts)
         self._vaos: dict[str, tuple] = {}
         self._targets: dict[tuple[int, int], tuple] = {}
         self._static: list[_Item] = []
@@ -411,20 +414,29 @@ class Renderer:
         return items
 
     def _avatar_items(self, av: AvatarSpec) -> list[_Item]:
-        return avatar_parts(av.head, self.avatar_joints[av.name], av.base, av.color,
-                            av.iris_color, self.ids[av.name], self.avatar_eyelids[av.name])
+        """The avatar's parts at its current joints and lids (kept while they hold: a group's
+        eyes render every avatar once per agent and eye)."""
+        key = (tuple(self.avatar_joints[av.name].values()), self.avatar_eyelids[av.name])
+        kept = self._parts.get(av.name)
+        if kept is None or kept[0] != key:
+            kept = (key, avatar_parts(av.head, self.avatar_joints[av.name], av.base, av.color,
+                                      av.iris_color, self.ids[av.name],
+                                      self.avatar_eyelids[av.name]))
+            self._parts[av.name] = kept
+        return kept[1]
 
     def _draw(self, item: _Item, view_proj: np.ndarray) -> None:
-        vao = self._vaos[item.mesh][0]
-        self.prog["u_mvp"].write((view_proj @ item.model).T.astype(np.float32).tobytes())
-        self.prog["u_normal"].write(item.normal_bytes)
-        self.prog["u_color"].value = tuple(item.color)
-        self.prog["u_id"].value = float(item.id)
-        self.prog["u_eye"].value = int(item.eye)
-        self.prog["u_iris"].value = tuple(item.iris)
-        self.prog["u_lid"].value = item.lid
-        self.prog["u_skin"].value = tuple(item.skin)
-        vao.render()
+        u = self._uniforms
+        u["u_mvp"].write((view_proj @ item.model).T.astype(np.float32).tobytes())
+        u["u_normal"].write(item.normal_bytes)
+        u["u_color"].value = item.color
+        u["u_id"].value = float(item.id)
+        u["u_eye"].value = int(item.eye)
+        if item.eye:  # read by the shader for eyes only
+            u["u_iris"].value = item.iris
+            u["u_lid"].value = item.lid
+            u["u_skin"].value = item.skin
+        self._vaos[item.mesh][0].render()
 
     def _upload(self, key: str, mesh: meshes.Mesh) -> None:
         vbo = self.ctx.buffer(mesh.interleaved().tobytes())
