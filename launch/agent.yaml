@@ -10,12 +10,14 @@ arguments:
   - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis, thesis_literal or human"}
   - {name: control_rate_hz, default: 25.0, description: "the agent's control rate (Hz): how often its movement is sampled; its eyes are rendered at 15–30 Hz"}
   - {name: mode, default: social, description: "the agent's decision mode"}
+  - {name: nice, default: 5, description: "how much lower than the graph's the agent's nodes' CPU priority is: the one renderer of every agent's eyes comes first"}
 
 namespace: $(arg name)
 
 nodes:
   - name: perception
     type: perception
+    nice: $(arg nice)
     respawn: {delay_s: 0.5, max_retries: 5}
     parameters: {features_rate_hz: 0.0}
     remap: {/env/scene: //env/scene, /env/overview/image: //env/overview/image,
@@ -23,6 +25,7 @@ nodes:
 
   - name: decision
     type: decision
+    nice: $(arg nice)
     respawn: {delay_s: 1.0, max_retries: 5}
     parameters: {mode: $(arg mode), agent_name: $(arg name), agents: true, head: $(arg head),
                  recognize: false, rate_hz: 10.0}
@@ -30,6 +33,7 @@ nodes:
 
   - name: control
     type: control
+    nice: $(arg nice)
     respawn: {delay_s: 0.5, max_retries: 5}
     parameters: {backend: sim, head: $(arg head), policy: $(arg policy),
                  rate_hz: $(arg control_rate_hz), gaze_state_rate_hz: 10.0}

@@ -11,6 +11,10 @@ nodes; a click on a camera view
 asks to look at that pixel, and the page can ask for a scene object by name or a world point
 and change the policy, the vergence source and the decision mode.
 
+With a group of agents (``cambio launch meeting agents:=true``) the overview shows where each
+agent looks: a line from its face to the point it fixates (or moves to), from each avatar's
+``/<name>/gaze/state`` and the main agent's ``/gaze/state``.
+
 Subscribes (only once a browser is connected, for the images): ``/env/{left,right,overview}/
 image`` and ``/env/{left,right}/depth`` (Latest 1), ``/perception/fovea`` (Latest 1),
 ``/perception/saliency`` (Latest 1; the left eye's maps),
@@ -31,19 +35,14 @@ server's thread at most ``fps`` times a second and only while a browser is conne
 from __future__ import annotations
 
 import concurrent.futures
-import contextlib
-import functools
 import math
-import os
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import zmq
 
 from cambio import messages as m
-from cambio.camera import project, to_optical
 from cambio.configuration import ConfigurationError
 from cambio.messages import topics
 from cambio.render.png import encode_png
@@ -55,6 +54,7 @@ from cambio.requests import (
 )
 from cambio.runtime import Latest, Node, Param, Pub, Sub, transport
 from cambio.runtime.operations import GetParam, ListNodes, SetParam, request
+from cambio.runtime.priority import lower_priority
 from cambio.viewer import page
 from cambio.viewer.frames import depth_view, fovea_mosaic, saliency_view
 from cambio.viewer.server import ViewerServer
@@ -85,6 +85,8 @@ class ViewerNode(Node):
                     for cam in topics.CAMERAS),
                   *(Sub(topics.depth_topic(cam), m.Depth, Latest(1), when=PAGE_OPEN)
                     for cam in DEPTH_CAMERAS),
+                  Sub(topics.agent_topic("*", topics.GAZE_STATE), m.GazeState, Latest(1),
+                      when="one per avatar of the scene: the agents of a group"),
                   Sub(topics.FOVEA, m.Fovea, Latest(1), when=PAGE_OPEN),
                   Sub(topics.SALIENCY, m.Saliency, Latest(1), when=PAGE_OPEN))
     PARAMS = (
@@ -108,6 +110,9 @@ class ViewerNode(Node):
         self._cameras: dict[str, m.CameraInfo] = {}
         self._scene_names: list[str] = []
         self._gaze: m.GazeState | None = None
+        self._scene: m.Scene | None = None
+        self._agent_gazes: dict[str, m.GazeState] = {}  # each agent of a group's, by name
+        self._followed_agents: set[str] = set()  # the avatars whose gaze states are followed
         self._requests = page.RequestList()
         self._images_subscribed = False
         self._worker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="viewer-graph")
@@ -193,8 +198,20 @@ class ViewerNode(Node):
             "object": msg.object, "request_id": msg.request_id, "tries": msg.tries})
 
     def on_scene(self, msg: m.Scene) -> None:
+        self._scene = msg
+        for obj in msg.objects:
+            if (obj.shape == "avatar" and obj.id != m.SELF_ID
+                    and obj.name not in self._followed_agents):
+                self._followed_agents.add(obj.name)
+                self.subscribe(topics.agent_topic(obj.name, topics.GAZE_STATE), m.GazeState,
+                               lambda state, name=obj.name: self.on_agent_gaze(name, state),
+                               queue=Latest(1))
         self._scene_names = page.object_order(msg.objects)
         self.server.set_state("scene", {"objects": self._scene_names, "revision": msg.revision})
+
+    def on_agent_gaze(self, name: str, msg: m.GazeState) -> None:
+        """An agent of a group's gaze state: its line of sight on the overview."""
+        self._agent_gazes[name] = msg
 
     def on_gaze(self, msg: m.GazeState) -> None:
         self._gaze = msg
@@ -219,7 +236,14 @@ class ViewerNode(Node):
         for camera, info in self._cameras.items():
             marks[camera] = {"width": info.width, "height": info.height,
                              "center": [info.width / 2.0, info.height / 2.0],
-                             "fixation": _pixel(fixation, info)}
+                             "fixation": page.pixel_of(fixation, info)}
+        overview = self._cameras.get("overview")
+        if overview is not None:
+            gazes = dict(self._agent_gazes)
+            main = [o.name for o in self._scene.objects if o.id == m.SELF_ID] if self._scene else []
+            if main and self._gaze is not None:
+                gazes[main[0]] = self._gaze  # the main agent, an agent of the group too
+            marks["overview"]["sight"] = page.sight_lines(self._scene, gazes, overview)
         self.server.set_state("marks", {"cameras": marks})
 
     # ---------------------------------------------------------------- page -> graph
@@ -331,16 +355,6 @@ class ViewerNode(Node):
         self._read_registry()
 
 
-@functools.cache
-def lower_priority(nice: int) -> None:
-    """Lower this process' CPU priority by ``nice``. The launcher starts each node in a session
-    of its own, and where the kernel groups sessions for scheduling (autogroup) a process'
-    nice value counts only inside its session: the session's own is lowered too."""
-    os.nice(nice)
-    with contextlib.suppress(OSError):
-        Path("/proc/self/autogroup").write_text(f"{nice}\n")
-
-
 def _choices(node_type: str, param: str) -> list[str]:
     """The declared choices of a node type's parameter (empty when it declares none)."""
     declared = {p.name: p for p in resolve_node_class(node_type).PARAMS}
@@ -351,14 +365,6 @@ def _finite(point: list[float] | None) -> list[float] | None:
     if point is None or not all(math.isfinite(v) for v in point):
         return None
     return [float(v) for v in point]
-
-
-def _pixel(point: list[float] | None, camera: m.CameraInfo) -> list[float] | None:
-    """Where the world ``point`` (m) shows in ``camera``'s image (pixels), None behind it."""
-    if point is None or to_optical(np.asarray(point), camera)[2] <= 0:
-        return None
-    u, v = project(np.asarray(point), camera)
-    return [float(u), float(v)] if math.isfinite(u) and math.isfinite(v) else None
 
 
 def _echo(value: Any) -> Any:

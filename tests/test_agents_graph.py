@@ -3,7 +3,8 @@ avatar (alice, bob, carol) runs its own perception, decision and control under i
 sees the others through its own rendered eyes, and all four agents (the main one too) attend
 socially. After `cambio speak NAME` every other agent ends fixated on NAME's face: its
 ``GazeState.object`` names NAME, and the test checks on the scene's geometry (the avatars at
-the joints /env/scene gives, the main agent among them) that its eyes point at that face."""
+the joints /env/scene gives, the main agent among them) that its eyes point at that face. The
+viewer's overview draws each agent's line of sight, in a real headless Chromium."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import sys
 import time
 from collections.abc import Iterator
 
+import cv2
 import numpy as np
 import pytest
 
@@ -21,6 +23,7 @@ from cambio import messages as m
 from cambio.messages import topics
 from cambio.render.scene_message import avatars
 from cambio.runtime import GraphClient
+from tests.support.browser import ARTIFACTS, browser_turn, chromium, open_viewer
 from tests.support.geometry import eyes_off_deg
 from tests.support.graph import LIGHT_RATES, LaunchedGraph, graph_env, launched
 
@@ -28,7 +31,7 @@ pytestmark = pytest.mark.processes
 
 AGENTS = ("agent", "alice", "bob", "carol")
 """The main agent (root namespace, named ``agent``) and the meeting scene's three avatars."""
-NODES = {"environment", "perception", "control", "decision", "floor",
+NODES = {"environment", "perception", "control", "decision", "floor", "viewer",
          *(f"{a}/{n}" for a in AGENTS[1:] for n in ("perception", "decision", "control"))}
 LOOK_TOL_DEG = 1.0
 """Both eyes' axes this close to the speaker's face point (deg)."""
@@ -38,7 +41,8 @@ FACE_TOL_M = 0.15
 
 @pytest.fixture(scope="module")
 def graph() -> Iterator[LaunchedGraph]:
-    with launched("meeting", {"agents": "true", **LIGHT_RATES}) as graph:
+    args = {"agents": "true", **LIGHT_RATES, "viewer": "true", "viewer_port": 0}
+    with launched("meeting", args) as graph:
         graph.wait_for_nodes(NODES, timeout=60)
         yield graph
 
@@ -126,3 +130,52 @@ def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:
         for a in AGENTS:
             c.subscribe(gaze_topic(a), m.GazeState)
         all_look_at(c, "alice", timeout=40)
+
+
+def overview_pixel(info: m.CameraInfo, world: np.ndarray) -> np.ndarray:
+    """Pinhole projection of a world point (m) into the camera (pixels), worked out here."""
+    pose = info.pose_matrix()
+    x, y, z = pose[:3, :3].T @ (world - pose[:3, 3])
+    assert z > 0
+    return np.array([info.fx * x / z + info.cx, info.fy * y / z + info.cy])
+
+
+def test_the_viewer_draws_where_each_agent_looks(graph) -> None:
+    url = graph.wait_for_output(r"viewer at (http://\S+)", timeout=30)[0].group(1)
+    done = speak(graph, "carol")
+    assert done.returncode == 0, done.stdout + done.stderr
+    with GraphClient(master=graph.master) as c, browser_turn(), chromium() as browser:
+        c.subscribe(topics.SCENE, m.Scene)
+        for a in AGENTS:
+            c.subscribe(gaze_topic(a), m.GazeState)
+        all_look_at(c, "carol", timeout=40)
+        c.subscribe(topics.image_topic("overview"), m.Image)
+        overview = c.wait_for(topics.image_topic("overview"), timeout=10, msg_type=m.Image)
+        page = open_viewer(browser, url)
+        listeners = sorted(set(AGENTS) - {"carol"})
+        deadline = time.monotonic() + 60
+        while True:  # the lines of the newest marks, once every listener's ends on carol
+            lines = page.evaluate("""() => [...document.querySelectorAll('svg.sight g')].map(g => {
+                const l = g.querySelector('line');
+                return [g.dataset.agent, ...['x1', 'y1', 'x2', 'y2'].map(a => +l.getAttribute(a))];
+            })""")
+            scene = c.wait_for(topics.SCENE, timeout=10, msg_type=m.Scene)
+            byname = {av.name: av for av in avatars(scene)}
+            face = overview_pixel(overview.camera, byname["carol"].face_point(
+                byname["carol"].joints))
+            ends = {name: np.array([x2, y2]) for name, _, _, x2, y2 in lines}
+            off = {n: float(np.linalg.norm(ends[n] - face)) for n in listeners if n in ends}
+            if len(off) == len(listeners) and max(off.values()) < 8.0:
+                break
+            assert time.monotonic() < deadline, f"lines {lines}; carol's face at {face}"
+            page.wait_for_timeout(200)
+        starts = {name: np.array([x1, y1]) for name, x1, y1, _, _ in lines}
+        for name in listeners:  # each line starts at that agent's face
+            own = overview_pixel(overview.camera, byname[name].face_point(byname[name].joints))
+            assert np.linalg.norm(starts[name] - own) < 8.0, name
+        # judged as a user sees it: the lines are drawn, yellow, over the overview
+        shot = page.locator("#view-overview .frame").screenshot(
+            path=str(ARTIFACTS / "agents-overview.png"))
+    bgr = cv2.imdecode(np.frombuffer(shot, np.uint8), cv2.IMREAD_COLOR).astype(int)
+    yellow = (bgr[..., 2] > 200) & (bgr[..., 1] > 170) & (bgr[..., 0] < 90)
+    assert yellow.sum() > 100, f"{yellow.sum()} yellow pixels in the overview"

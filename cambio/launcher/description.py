@@ -17,6 +17,7 @@ A launch file (``launch/demo.yaml`` is an example; the format is documented in
         remap: {/demo/count: /demo/ticks}         # optional: topic as the node names it -> new
         namespace: left           # optional: nests under the file's namespace
         host: head                # optional: the machine it runs on (cambio launch --host)
+        nice: 5                   # optional: its CPU priority that much below the graph's
     include:
       - {file: other.yaml, arguments: {x: "1"}, namespace: robot2, host: workstation}
       - {file: agent.yaml, for_each: {name: $(avatars scene)}, unless: $(arg alone)}
@@ -73,13 +74,15 @@ scene argument NAME names (a list)."""
 
 FILE_KEYS = ("arguments", "namespace", "nodes", "include")
 NODE_KEYS = ("name", "type", "parameters", "respawn", "required", "on_config_error", "remap",
-             "namespace", "host", "if", "if_set", "unless")
+             "namespace", "host", "if", "if_set", "unless", "nice")
 ON_CONFIG_ERROR = ("shutdown", "continue")
 """What the graph does when a node exits with status 2 (its configuration is wrong): shut down,
 or carry on without it."""
 ARGUMENT_KEYS = ("name", "default", "description")
 RESPAWN_KEYS = ("delay_s", "max_retries")
 MAX_RESPAWN_DELAY_S = 3600.0
+MAX_NICE = 19
+"""The most a node's CPU priority can be lowered (``nice``, as nice(1) takes it)."""
 INCLUDE_KEYS = ("file", "arguments", "namespace", "host", "if", "if_set", "unless", "for_each")
 VALUE_TYPES = (str, int, float, bool, list)
 
@@ -123,6 +126,8 @@ class NodeDescription:
     origin: str = ""
     on_config_error: str = "shutdown"
     host: str = ""
+    nice: int = 0
+    """How much lower than the graph's the node's CPU priority is (0 to :data:`MAX_NICE`)."""
 
     @property
     def full_name(self) -> str:
@@ -138,6 +143,8 @@ class NodeDescription:
             out["respawn"] = dataclasses.asdict(self.respawn)
         out["required"] = self.required
         out["on_config_error"] = self.on_config_error
+        if self.nice:
+            out["nice"] = self.nice
         if self.remap:
             out["remap"] = dict(self.remap)
         if self.host:
@@ -413,12 +420,18 @@ class _Loader:
         remap = self.remap(file, f"{key}.remap", entry.get("remap", {}))
         own_ns = self.namespace(file, f"{key}.namespace", entry.get("namespace", ""))
         own_host = self.host(file, f"{key}.host", entry.get("host"))
+        nice = _scalar(entry.get("nice", 0))
+        if not _is_int(nice) or not 0 <= nice <= MAX_NICE:
+            self.report(file, f"{key}.nice", f"expected an integer from 0 to {MAX_NICE} (how "
+                        f"much lower the node's CPU priority is), got {nice!r}")
+            return None
         if (name is None or params is None or remap is None or not isinstance(required, bool)
                 or on_config_error not in ON_CONFIG_ERROR):
             return None
         return NodeDescription(name, node_type, _join(namespace, own_ns), params, respawn,
                                required, remap, origin=f"{file} {key}",
-                               on_config_error=on_config_error, host=own_host or host)
+                               on_config_error=on_config_error, host=own_host or host,
+                               nice=nice)
 
     def parameters(self, file: str, key: str, node_type: Any, raw: Any) -> dict[str, Any] | None:
         if not isinstance(node_type, str) or not node_type:

@@ -13,6 +13,7 @@ import sys
 
 from cambio.configuration import CONFIG_ERROR_STATUS, ConfigurationError, report_exit
 from cambio.nodes import resolve_node_class
+from cambio.runtime.priority import lower_priority
 
 
 def configure_logging(level: str = "INFO") -> None:
@@ -54,6 +55,8 @@ def add_node_arguments(parser: argparse.ArgumentParser, type_required: bool = Tr
     parser.add_argument("--remap", default="{}", help="topic remaps as a JSON map")
     parser.add_argument("--master", help="registry endpoint (default $CAMBIO_MASTER)")
     parser.add_argument("--log-level", default="INFO")
+    parser.add_argument("--nice", type=int, default=0, choices=range(20), metavar="0..19",
+                        help="run the node at a CPU priority this much below the graph's")
     parser.add_argument("assignments", nargs="*", metavar="name:=value",
                         help="parameter overrides (highest priority)")
 
@@ -94,6 +97,8 @@ def run_node(args: argparse.Namespace) -> int:
     configure_logging(args.log_level)
     log = logging.getLogger("cambio.run")
     args.name = args.name or args.type.split(":")[-1].split(".")[-1].lower()
+    if args.nice:
+        lower_priority(args.nice)
     try:
         cls = resolve_node_class(args.type)
         params = {**_json_map(args.params, "--params"), **parse_assignments(args.assignments)}

@@ -1,6 +1,6 @@
 """What the viewer node tells the page, worked out without the node: the plots' history, the
-request list and its outcomes, the gaze state as the page shows it and the order of the scene's
-objects. Pure: times are passed in, results are JSON-able dicts for the page.
+request list and its outcomes, the gaze state as the page shows it, the order of the scene's
+objects and each agent's line of sight on the overview. Pure: times are passed in, results are JSON-able dicts for the page.
 
 Units on the wire are the graph's (SI, radians, world frame, REP 103); the page converts to
 degrees for display.
@@ -12,11 +12,12 @@ import collections
 import dataclasses
 import math
 import threading
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
 from cambio import messages as m
+from cambio.camera import project, to_optical
 from cambio.requests import TargetSpec
 
 HISTORY_RATE_HZ = 20.0
@@ -106,6 +107,36 @@ def object_order(objects: Sequence[m.SceneObject], origin: Sequence[float] = (0.
         return (o.shape == "plane", float(np.linalg.norm(np.subtract(o.position, origin))),
                 o.name)
     return [o.name for o in sorted(objects, key=key)]
+
+
+def sight_lines(scene: m.Scene | None, gazes: Mapping[str, m.GazeState],
+                camera: m.CameraInfo) -> list[dict]:
+    """Where each agent of the scene looks, as ``camera`` (the overview) sees it: per avatar
+    with a gaze state in ``gazes`` (name → its latest), ``{"name", "from", "to"}`` with the
+    pixels of its face and of the point it looks at (the fixation, or the target while it
+    moves); an agent either end of whose line is behind the camera is left out."""
+    if scene is None:
+        return []
+    lines = []
+    for obj in scene.objects:
+        state = gazes.get(obj.name)
+        if obj.shape != "avatar" or state is None:
+            continue
+        point = state.fixation if state.phase == m.Phase.FIXATED else state.target
+        start, end = pixel_of(obj.position, camera), pixel_of(point, camera)
+        if start is not None and end is not None:
+            lines.append({"name": obj.name, "from": start, "to": end})
+    return lines
+
+
+def pixel_of(point: Sequence[float] | None, camera: m.CameraInfo) -> list[float] | None:
+    """Where the world ``point`` (m) shows in ``camera``'s image (pixels, perhaps outside
+    it), None when it is behind the camera or not a point."""
+    point = _finite(point)
+    if point is None or len(point) != 3 or to_optical(np.asarray(point), camera)[2] <= 0:
+        return None
+    u, v = project(np.asarray(point), camera)
+    return [float(u), float(v)] if math.isfinite(u) and math.isfinite(v) else None
 
 
 @dataclasses.dataclass

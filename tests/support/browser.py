@@ -2,7 +2,7 @@
 driven by Playwright, for the viewer's tests and benchmark. Nothing is downloaded.
 
 The browser runs at a low CPU priority, in a session of its own whose scheduling group is
-lowered too (as :func:`cambio.nodes.viewer.lower_priority` does for the viewer): on a machine
+lowered too (as :func:`cambio.runtime.priority.lower_priority` does for a node): on a machine
 with few cores its decoding and painting would otherwise take the graph's CPU, which a browser
 on another machine, as a user's often is, does not; what the tests measure is the viewer's own
 cost. Playwright drives it over the DevTools protocol."""

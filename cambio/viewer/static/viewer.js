@@ -232,6 +232,38 @@ function drawMarks(img) {
       el.style.top = `${(100 * p[1]) / mark.height}%`;
     }
   }
+  if (mark.sight) drawSight(frame, mark);
+}
+
+// each agent of a group's line of sight (overview): from its face to where it looks
+function drawSight(frame, mark) {
+  const ns = "http://www.w3.org/2000/svg";
+  let svg = frame.querySelector("svg.sight");
+  if (!svg) {
+    svg = document.createElementNS(ns, "svg");
+    svg.classList.add("sight");
+    frame.appendChild(svg);
+  }
+  svg.setAttribute("viewBox", `0 0 ${mark.width} ${mark.height}`);
+  svg.setAttribute("preserveAspectRatio", "none");
+  const lines = mark.sight.map((s) => {
+    const g = document.createElementNS(ns, "g");
+    g.dataset.agent = s.name;
+    const line = document.createElementNS(ns, "line");
+    line.setAttribute("x1", s.from[0]);
+    line.setAttribute("y1", s.from[1]);
+    line.setAttribute("x2", s.to[0]);
+    line.setAttribute("y2", s.to[1]);
+    const end = document.createElementNS(ns, "circle");
+    end.setAttribute("cx", s.to[0]);
+    end.setAttribute("cy", s.to[1]);
+    end.setAttribute("r", 4);
+    const title = document.createElementNS(ns, "title");
+    title.textContent = `${s.name} looks here`;
+    g.append(line, end, title);
+    return g;
+  });
+  svg.replaceChildren(...lines);
 }
 
 function onCameraClick(event) {
