@@ -116,6 +116,19 @@ def test_each_agent_sees_through_its_own_eyes(graph) -> None:
     assert byname["table"].id in seen
 
 
+def test_the_agents_nodes_run_below_the_renderers_priority(graph) -> None:
+    """The one environment renders every agent's eyes: the agents' own nodes yield to it."""
+    with GraphClient(master=graph.master) as c:
+        nodes = c.graph_nodes()
+
+    def nice(node: str) -> int:
+        return int(open(f"/proc/{nodes[node]['pid']}/stat").read().rsplit(")", 1)[1].split()[16])
+
+    assert nice("environment") == 0
+    assert {nice(f"{a}/{n}") for a in AGENTS[1:] for n in ("perception", "decision",
+                                                           "control")} == {5}
+
+
 def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:
     done = speak(graph, "alice")
     assert done.returncode == 0, done.stdout + done.stderr

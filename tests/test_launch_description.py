@@ -314,6 +314,24 @@ def test_for_each_unless_and_avatars_name_what_is_wrong(tmp_path: Path) -> None:
     assert "expected true or false, got 'maybe'" in found["include[4].unless"]
 
 
+def test_a_nodes_nice_reaches_its_command_line_and_a_bad_one_is_named(tmp_path: Path) -> None:
+    from cambio.launcher.executor import node_command
+
+    path = write(tmp_path, "main.yaml", """\
+        nodes:
+          - {name: low, type: demo_counter, nice: 5}
+          - {name: plain, type: demo_counter}
+        """)
+    low, plain = load_launch(path).nodes
+    assert (low.nice, plain.nice) == (5, 0)
+    assert node_command(low)[-2:] == ["--nice", "5"] and "--nice" not in node_command(plain)
+    for bad in ("-1", "20", "soon", "1.5"):
+        bad_path = write(tmp_path, "bad.yaml", f"nodes: [{{name: x, type: demo_counter, "
+                                               f"nice: {bad}}}]\n")
+        [(_, key, message)] = problems(bad_path)
+        assert key == "nodes[0].nice" and "expected an integer from 0 to 19" in message
+
+
 def test_a_graph_wide_remap_leaves_the_namespace() -> None:
     from cambio.runtime.wiring import resolve_topic
 
