@@ -9,7 +9,7 @@ arguments:
   - {name: height, default: 256, description: "eye image height (pixels)"}
   - {name: fov_deg, default: 60.0, description: "eye cameras' horizontal field of view (deg)"}
   - {name: overview_rate_hz, default: 10.0, description: "overview render rate (Hz); 0 = off"}
-  - {name: agents, default: false, description: "every avatar of the scene is an agent: moved on /NAME/head/joint_states, its eyes rendered on /NAME/env/..."}
+  - {name: agents, default: false, description: "every avatar of the scene is an agent: moved on /NAME/head/joint_states, seated on /NAME/body/odometry (its eyes: launch/eyes.yaml)"}
   - {name: agent_name, default: agent, description: "with agents: the agent's own name in /env/scene"}
   - {name: real_cameras, default: "", description: "calibration file of real eye cameras: when set, the camera node publishes the eye images and this node renders the overview only"}
 

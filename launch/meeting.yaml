@@ -8,6 +8,7 @@
 #   cambio launch meeting mode:=social                # who speaks is looked at: cambio speak bob
 #   cambio launch meeting mode:=social timeline:="[[0, bob], [4, carol], [8, agent]]" timeline_period_s:=12
 #   cambio launch meeting agents:=true            # every participant an agent: cambio speak bob
+#   cambio launch meeting agents:=true renderers:=2   # their eyes rendered by two processes
 # With agents:=true each avatar is an agent of its own (launch/agent.yaml: its perception,
 # decision and control under /NAME), all in mode social, and so is the main agent.
 # Watch: cambio topic echo /gaze/state, cambio snapshot (the overview camera).
@@ -29,6 +30,7 @@ arguments:
   - {name: recognize, default: "true", description: "recognize (or learn) each participant's face"}
   - {name: memory_file, default: "", description: "associative memory file (JSON) kept across runs ('' = none)"}
   - {name: agents, default: false, description: "every participant is an agent with its own perception, decision and control (mode social for all)"}
+  - {name: renderers, default: 1, description: "with agents: how many processes render the agents' eyes (launch/eyes.yaml), each a share"}
   - {name: agents_control_rate_hz, default: 25.0, description: "with agents: each participant's control rate (Hz)"}
 
 include:
@@ -67,6 +69,11 @@ include:
       decision_mode: social
       agent_name: $(arg agent_name)
       agents: true
+  - file: eyes.yaml
+    if: $(arg agents)
+    for_each: {index: $(range renderers)}
+    host: workstation
+    arguments: {count: $(arg renderers), rate_hz: $(arg rate_hz)}
   - file: agent.yaml
     if: $(arg agents)
     for_each: {name: $(avatars scene)}

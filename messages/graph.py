@@ -392,8 +392,9 @@ class SceneObject(Struct):
     plane [x, y], normal = local +z) or ``avatar`` (another agent's head). position: the
     centre (m; an avatar's: the point between its eyes). pose: world_T_object, 16 floats
     row-major (an avatar's: world_T_neck-pivot at zero joints). For an avatar, ``head`` is its
-    head description and ``joints`` its current joint positions (rad). mapped: whether the
-    navigation node's global map holds it (False: an obstacle found only by looking)."""
+    head description and ``joints`` its current joint positions (rad), ``iris_color`` its
+    irises' RGB in [0, 1] ([] = the default). mapped: whether the navigation node's global map
+    holds it (False: an obstacle found only by looking)."""
 
     name: str
     shape: str
@@ -405,6 +406,7 @@ class SceneObject(Struct):
     head: HeadInfo | None = None
     joints: dict[str, float] = field(default_factory=dict)
     mapped: bool = True
+    iris_color: list[float] = field(default_factory=list)
 
     def pose_matrix(self) -> np.ndarray:
         return np.asarray(self.pose, dtype=float).reshape(4, 4)
@@ -418,14 +420,21 @@ class Scene(Message):
 
     revision: counts the changes of what the cameras look at (a scene loaded, an avatar's
     joints); every frame says which revision it shows. scene_revision: the revision at which
-    the current scene was loaded: its ids are those of frames with the same scene_revision."""
+    the current scene was loaded: its ids are those of frames with the same scene_revision.
+    light: the direction toward the light (x, y, z, world frame) and the ambient share, as
+    [x, y, z, ambient]; background: the background's RGB in [0, 1] ([] for either: the
+    defaults): what a renderer fed by this message alone needs to draw the scene as the
+    environment does."""
 
     SCHEMA = "cambio/Scene"
-    VERSION = 3
+    VERSION = 4
+    OLDER_VERSIONS = (3,)
     header: Header = field(default_factory=_header)
     objects: list[SceneObject] = field(default_factory=list)
     revision: int = 0
     scene_revision: int = 0
+    light: list[float] = field(default_factory=list)
+    background: list[float] = field(default_factory=list)
 
     def by_id(self) -> dict[int, str]:
         """The id → name table of the object-identity images."""

@@ -17,6 +17,7 @@ NODE_TYPES = {
     "demo_array": "cambio.nodes.demo:ArrayTalker",
     "demo_listener": "cambio.nodes.demo:Listener",
     "environment": "cambio.nodes.environment:EnvironmentNode",
+    "eyes": "cambio.nodes.eyes:EyesNode",
     "perception": "cambio.nodes.perception:PerceptionNode",
     "control": "cambio.nodes.control:ControlNode",
     "decision": "cambio.nodes.decision:DecisionNode",

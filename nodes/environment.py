@@ -34,10 +34,10 @@ Publishes:
   ``avatar``, position = the point between its eyes, pose = the neck pivot's, head
   description and current joints); the id → name table of the identity images.
 
-With ``agents``, for each avatar ``<name>`` of the scene (an agent of the group): its eyes'
-images and depth on ``/<name>/env/{left,right}/{image,depth}`` (rendered from its own eyes, its
-own head left out) at ``rate_hz``, and its seat on ``/<name>/body/odometry`` (BodyOdometry, at
-:data:`SEAT_RATE_HZ`: an agent's avatar sits upright at floor height). The agent itself is in
+With ``agents``, for each avatar ``<name>`` of the scene (an agent of the group): its seat on
+``/<name>/body/odometry`` (BodyOdometry, at :data:`SEAT_RATE_HZ`: an agent's avatar sits
+upright at floor height). Its eyes are rendered by the eyes nodes (``nodes/eyes.py``), fed by
+``/env/scene``. The agent itself is in
 ``/env/scene`` too, as the avatar ``agent_name`` (its id :data:`cambio.messages.SELF_ID`), so
 the others can see and name it. Every agent has the agent's head description (``head``). An
 agent's moves change no world revision: ``/env/scene`` shows them at
@@ -98,10 +98,6 @@ class EnvironmentNode(Node):
                  *(Pub(topics.depth_topic(cam), m.Depth) for cam in topics.CAMERAS),
                  Pub(topics.depth_topic(topics.BODY_CAMERA), m.Depth),
                  Pub(topics.SCENE, m.Scene),
-                 *(Pub(topics.agent_topic("*", topic(eye)), msg_type, when="with agents")
-                   for eye in topics.EYES
-                   for topic, msg_type in ((topics.image_topic, m.Image),
-                                           (topics.depth_topic, m.Depth))),
                  Pub(topics.agent_topic("*", topics.BODY_ODOMETRY), m.BodyOdometry,
                      when="with agents"))
     SUBSCRIBES = (Sub(topics.JOINT_STATES, m.JointState, Latest(1), handler="on_joints"),
@@ -144,8 +140,8 @@ class EnvironmentNode(Node):
         Param("real_cameras", str, "", "calibration file of real eye cameras: when set, the "
               "camera node publishes the eye images and this node renders the overview only"),
         Param("agents", bool, False, "every avatar of the scene is an agent of a group, moved "
-              "by its own control node on /<name>/head/joint_states, its eyes rendered on "
-              "/<name>/env/...", live=False),
+              "by its own control node on /<name>/head/joint_states (its eyes: the eyes nodes)",
+              live=False),
         Param("agent_name", str, "agent", "with agents: the agent's own name in /env/scene "
               "(the others see and name it)", live=False),
     )
@@ -274,18 +270,7 @@ class EnvironmentNode(Node):
         # skip when a joint-state change rendered less than half a period ago
         if time.monotonic() - self._last_eyes >= 0.5 / self.params["rate_hz"]:
             self.render_eyes()
-        for agent in self._agents:
-            self.render_agent_eyes(agent)
 
-    def render_agent_eyes(self, agent: str) -> None:
-        """Render and publish agent ``agent``'s eyes (those subscribed), its own head left
-        out, the main agent's shown."""
-        p = self.params
-        cams = self.renderer.avatar_eye_cameras(agent, p["width"], p["height"], p["fov_deg"],
-                                                *self._clip)
-        for eye, cam in cams.items():
-            if self._wanted(eye, agent):
-                self._publish(eye, cam, show_self=True, agent=agent)
 
     def publish_seats(self) -> None:
         """Each agent's seat, as its body's odometry: where its control and decision are."""
@@ -385,11 +370,11 @@ class EnvironmentNode(Node):
         except ValueError as exc:
             raise ParamError(str(exc)) from exc
 
-    def _wanted(self, camera: str, agent: str = "") -> bool:
-        if camera in topics.EYES and self.params["real_cameras"] and not agent:
+    def _wanted(self, camera: str) -> bool:
+        if camera in topics.EYES and self.params["real_cameras"]:
             return False  # the real cameras' node owns the eye topics
-        return (self.has_subscribers(topics.agent_topic(agent, topics.image_topic(camera)))
-                or self.has_subscribers(topics.agent_topic(agent, topics.depth_topic(camera))))
+        return (self.has_subscribers(topics.image_topic(camera))
+                or self.has_subscribers(topics.depth_topic(camera)))
 
     def _changed(self, new_scene: bool = False) -> None:
         """What the cameras look at changed: a new world revision, announced at once."""
@@ -399,18 +384,15 @@ class EnvironmentNode(Node):
         if self._announce:
             self.publish_scene()
 
-    def _publish(self, name: str, cam: m.CameraInfo, show_self: bool, agent: str = "") -> None:
-        """Render camera ``name`` (of ``agent``'s eyes, or the main agent's) and publish its
-        image and depth."""
-        rgb, depth, ids = self.renderer.render_ids(cam, show_self=show_self, hide=agent)
+    def _publish(self, name: str, cam: m.CameraInfo, show_self: bool) -> None:
+        rgb, depth, ids = self.renderer.render_ids(cam, show_self=show_self)
         # one stamp for the image and the depth image of one render: readers pair them by it
         stamp = dict(revision=self.revision, scene_revision=self.scene_revision)
         now = self.now()
-        self.publish(topics.agent_topic(agent, topics.image_topic(name)),
-                     m.Image(header=m.Header(stamp=now), camera=cam, image=rgb, **stamp))
-        self.publish(topics.agent_topic(agent, topics.depth_topic(name)),
-                     m.Depth(header=m.Header(stamp=now), camera=cam, depth=depth, ids=ids,
-                             **stamp))
+        self.publish(topics.image_topic(name), m.Image(header=m.Header(stamp=now), camera=cam,
+                                                       image=rgb, **stamp))
+        self.publish(topics.depth_topic(name), m.Depth(header=m.Header(stamp=now), camera=cam,
+                                                       depth=depth, ids=ids, **stamp))
 
     def _warn(self, key: str, text: str) -> None:
         if key not in self._warned:

@@ -23,6 +23,7 @@ from cambio import messages as m
 from cambio.messages import topics
 from cambio.render.scene_message import avatars
 from cambio.runtime import GraphClient
+from cambio.runtime.operations import Info
 from tests.support.browser import ARTIFACTS, browser_turn, chromium, open_viewer
 from tests.support.geometry import eyes_off_deg
 from tests.support.graph import LIGHT_RATES, LaunchedGraph, graph_env, launched
@@ -31,7 +32,7 @@ pytestmark = pytest.mark.processes
 
 AGENTS = ("agent", "alice", "bob", "carol")
 """The main agent (root namespace, named ``agent``) and the meeting scene's three avatars."""
-NODES = {"environment", "perception", "control", "decision", "floor", "viewer",
+NODES = {"environment", "perception", "control", "decision", "floor", "viewer", "eyes_0", "eyes_1",
          *(f"{a}/{n}" for a in AGENTS[1:] for n in ("perception", "decision", "control"))}
 LOOK_TOL_DEG = 1.0
 """Both eyes' axes this close to the speaker's face point (deg)."""
@@ -41,7 +42,8 @@ FACE_TOL_M = 0.15
 
 @pytest.fixture(scope="module")
 def graph() -> Iterator[LaunchedGraph]:
-    args = {"agents": "true", **LIGHT_RATES, "viewer": "true", "viewer_port": 0}
+    args = {"agents": "true", **LIGHT_RATES, "viewer": "true", "viewer_port": 0,
+            "renderers": 2}
     with launched("meeting", args) as graph:
         graph.wait_for_nodes(NODES, timeout=60)
         yield graph
@@ -114,6 +116,23 @@ def test_each_agent_sees_through_its_own_eyes(graph) -> None:
     seen = set(np.unique(depth.ids).tolist())
     assert byname["bob"].id not in seen
     assert byname["table"].id in seen
+
+
+def test_two_renderers_share_the_agents_eyes(graph) -> None:
+    """renderers:=2: eyes_0 and eyes_1 each publish the eyes of its share of the agents, and
+    every agent's perception receives its own."""
+    eye_topics = {a: {topics.agent_topic(a, t(e)) for e in topics.EYES
+                      for t in (topics.image_topic, topics.depth_topic)} for a in AGENTS[1:]}
+    with GraphClient(master=graph.master) as c:
+        c.spin_for(2.0)  # a few frames of each
+        published = {n: set(c.node_request(n, Info())["publishes"]) for n in ("eyes_0", "eyes_1")}
+        received = {a: c.node_request(f"{a}/perception", Info())["stats"] for a in AGENTS[1:]}
+    shares = {n: {a for a, tops in eye_topics.items() if tops <= topics_} for n, topics_ in
+              published.items()}
+    assert shares["eyes_0"] and shares["eyes_1"] and not shares["eyes_0"] & shares["eyes_1"]
+    assert shares["eyes_0"] | shares["eyes_1"] == set(AGENTS[1:])
+    for a in AGENTS[1:]:
+        assert received[a][f"/{a}/env/left/image"]["received"] > 0, received[a]
 
 
 def test_the_agents_nodes_run_below_the_renderers_priority(graph) -> None:

@@ -290,6 +290,18 @@ def test_for_each_includes_a_file_once_per_value_and_avatars_names_a_scenes_avat
                                                          "names": "[x]"}).nodes}) == ["x/counter"]
     default = load_launch(path, {"alone": "true", "names": "[]", "scene": ""}).nodes
     assert default == ()  # the default scene has no avatars: nothing for each
+    write(tmp_path, "numbered.yaml", """\
+        arguments: [{name: index}]
+        nodes: [{name: counter_$(arg index), type: demo_counter}]
+        """)
+    counted = write(tmp_path, "counted.yaml", """\
+        arguments: [{name: n, default: 3}]
+        include: [{file: numbered.yaml, for_each: {index: $(range n)}}]
+        """)
+    assert [n.full_name for n in load_launch(counted).nodes] == ["counter_0", "counter_1",
+                                                                 "counter_2"]
+    [(_, key, message)] = problems(counted, {"n": "two"})
+    assert key == "include[0].for_each.index" and "$(range n): expected a count" in message
 
 
 def test_for_each_unless_and_avatars_name_what_is_wrong(tmp_path: Path) -> None:

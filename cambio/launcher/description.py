@@ -29,7 +29,8 @@ graph-wide (``{/env/scene: //env/scene}``: the one scene, seen from any namespac
 always nest (include, file, node, in that order).
 
 ``$(arg NAME)`` is replaced in every string value of ``nodes``, ``include`` and ``namespace``;
-``$(avatars NAME)`` by the list of the avatars' names of the scene argument NAME names. An
+``$(avatars NAME)`` by the list of the avatars' names of the scene argument NAME names,
+``$(range NAME)`` by [0, 1, ..., N - 1] for the count N that argument NAME gives. An
 include's ``for_each: {ARG: LIST}`` includes the file once per value of LIST, with argument
 ARG set to it. ``if``, ``if_set`` and ``unless`` keep or leave out a node or an include.
 As a whole value it becomes the argument's value itself (a YAML default keeps its type; a
@@ -68,9 +69,10 @@ PACKAGE = "cambio.launch"
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
 TOPIC_RE = re.compile(r"/?(/[A-Za-z0-9_]+)+")  # //x: graph-wide, outside the namespace
 SUBST_RE = re.compile(r"\$\(([^()]*)\)")
-SUBSTITUTIONS = ("arg", "avatars")
+SUBSTITUTIONS = ("arg", "avatars", "range")
 """``$(arg NAME)``: an argument's value; ``$(avatars NAME)``: the names of the avatars of the
-scene argument NAME names (a list)."""
+scene argument NAME names (a list); ``$(range NAME)``: 0, 1, ... up to the count argument NAME
+gives, less one (a list)."""
 
 FILE_KEYS = ("arguments", "namespace", "nodes", "include")
 NODE_KEYS = ("name", "type", "parameters", "respawn", "required", "on_config_error", "remap",
@@ -654,7 +656,7 @@ class _Substituter:
         words = body.split()
         if len(words) != 2 or words[0] not in SUBSTITUTIONS:
             self.loader.report(self.file, key, f"unknown substitution $({body}) in {value!r}; "
-                               "expected $(arg NAME) or $(avatars NAME)")
+                               "expected $(arg NAME), $(avatars NAME) or $(range NAME)")
             return ""
         kind, name = words
         if name not in self.values:
@@ -664,6 +666,13 @@ class _Substituter:
         self.loader.substituted.setdefault((self.file, key), []).append(name)
         if kind == "avatars":
             return self.avatars(self.values[name], key, name)
+        if kind == "range":
+            count = _scalar(self.values[name])
+            if not _is_int(count) or count < 0:
+                self.loader.report(self.file, key, f"$(range {name}): expected a count "
+                                   f"(an integer >= 0), got {count!r}")
+                return []
+            return list(range(count))
         return self.values[name]
 
     def avatars(self, scene: Any, key: str, name: str) -> list[str]:
