@@ -1,6 +1,6 @@
-"""The default graph split over two hosts with CURVE on: two network namespaces joined by a
-veth pair stand for the head's computer (control, decision, the registry) and the workstation
-(renderer, perception). Each namespace has only its loopback and its end of the pair, with
+"""The default graph, and a meeting of agents, split over two hosts with CURVE on: two network
+namespaces joined by a veth pair stand for the head's computer (control, decision, the registry;
+the agents of a group) and the workstation (renderer, perception; the agents' eye renderer). Each namespace has only its loopback and its end of the pair, with
 addresses of this test's own, so the graph's traffic stays between the two."""
 
 from __future__ import annotations
@@ -9,6 +9,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -117,12 +118,12 @@ def _cli(ns: str, args: list[str], master: str, keys_dir: Path | None,
 
 
 def _wait_for_graph(ns: str, master: str, keys_dir: Path, parts: list[subprocess.Popen],
-                    logs: list[Path]) -> None:
+                    logs: list[Path], nodes: set[str] = HEAD_NODES | WORKSTATION_NODES) -> None:
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         listed = _cli(ns, ["node", "list"], master, keys_dir)
         names = {line.split()[0] for line in listed.stdout.splitlines() if line.strip()}
-        if names >= HEAD_NODES | WORKSTATION_NODES:
+        if names >= nodes:
             return
         if any(p.poll() is not None for p in parts):
             break
@@ -199,4 +200,47 @@ def test_a_graph_split_over_two_hosts_fixates_with_curve_and_keeps_outsiders_out
     for log in logs:
         text = log.read_text()
         assert "graph ended" in text, text
+    assert not still_alive(graph_processes(master))
+
+
+def test_a_group_of_agents_split_over_two_hosts_attends_to_each_speaker(
+        hosts: dict[str, str], keys: dict[str, Path], tmp_path: Path) -> None:
+    """`cambio launch meeting agents:=true` with CURVE: the workstation renders the scene and
+    every agent's eyes (the environment, eyes_0); the head's host runs the three avatars'
+    agents (their perception, decision and control) and the main agent's control and decision.
+    After each `cambio speak NAME` every other agent fixates NAME's face."""
+    master = f"tcp://{hosts['head']}:{PORT}"
+    head_ns, work_ns = hosts["head_ns"], hosts["workstation_ns"]
+    common = ["agents:=true", "viewer:=false", "rate_hz:=10", "control_rate_hz:=50",
+              "--master", master]
+    head_cmd = _in(head_ns, ["launch", "meeting", "--host", "head", *common], keys["head"],
+                   hosts["head"])
+    work_cmd = _in(work_ns, ["launch", "meeting", "--host", "workstation", "--join", *common],
+                   keys["workstation"], hosts["workstation"])
+    logs = [tmp_path / "head.log", tmp_path / "workstation.log"]
+    agents = {f"{a}/{n}" for a in ("alice", "bob", "carol")
+              for n in ("perception", "decision", "control")}
+    with _part(head_cmd, master, logs[0]) as head, _part(work_cmd, master, logs[1]) as work:
+        _wait_for_graph(work_ns, master, keys["workstation"], [head, work], logs,
+                        HEAD_NODES | WORKSTATION_NODES | agents | {"eyes_0", "floor"})
+        listed = _cli(work_ns, ["node", "list"], master, keys["workstation"]).stdout
+        pids = {line.split()[0]: int(re.search(r"pid=(\d+)", line).group(1))
+                for line in listed.splitlines() if "pid=" in line}
+        where = {name: _ip("netns", "identify", str(pid)).stdout.strip()
+                 for name, pid in pids.items()}
+        assert {where[n] for n in agents | HEAD_NODES} == {head_ns}, where
+        assert {where[n] for n in WORKSTATION_NODES | {"eyes_0"}} == {work_ns}, where
+        for speaker in ("bob", "agent"):
+            said = _cli(work_ns, ["speak", speaker, "--timeout", "30"], master,
+                        keys["workstation"], hosts["workstation"])
+            assert said.returncode == 0, said.stdout + said.stderr
+            watch = subprocess.run(
+                ["ip", "netns", "exec", work_ns, sys.executable, "-m",
+                 "tests.support.group_watch", speaker, "60"], cwd=REPO_ROOT,
+                env={**_env(master), security.KEYS_ENV: str(keys["workstation"]),
+                     security.ADDRESS_ENV: hosts["workstation"]},
+                capture_output=True, text=True, timeout=120)
+            assert watch.returncode == 0, (speaker, watch.stdout, watch.stderr[-2000:])
+            assert len(json.loads(watch.stdout.splitlines()[-1])) == 3
+        assert head.poll() is None and work.poll() is None
     assert not still_alive(graph_processes(master))
