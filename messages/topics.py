@@ -30,6 +30,18 @@ def agent_topic(agent: str, topic: str) -> str:
     return f"/{agent}{topic}" if agent else topic
 
 
+GRAPH_WIDE_PREFIX = "//"
+"""A topic named ``//x/y`` (as a node names it, or as a remap's target) is the graph-wide
+``/x/y`` whatever the node's namespace: the one scene every agent of a group sees
+(``//env/scene``), another agent's topics (``//bob/gaze/state``)."""
+
+
+def graph_wide(topic: str) -> str:
+    """The name that reaches graph-wide ``topic`` (``/env/scene`` → ``//env/scene``) from a
+    node in any namespace."""
+    return "/" + topic
+
+
 JOINT_STATES = "/head/joint_states"
 ATTENTION_REQUEST = "/attention/request"
 GAZE_TARGET = "/gaze/target"

@@ -38,7 +38,7 @@ from cambio.decision.modes import MODES
 from cambio.decision.recognition import Recognizer
 from cambio.kinematics import HeadDescription
 from cambio.messages import topics
-from cambio.runtime import KeepAll, Latest, Node, Param, Pub, QueuePolicy, Sub, graph_wide
+from cambio.runtime import KeepAll, Latest, Node, Param, Pub, QueuePolicy, Sub
 from cambio.vision.features import LAYOUT
 
 _TOPIC = {m.AttentionRequest: topics.ATTENTION_REQUEST, m.Recognition: topics.RECOGNITION,
@@ -62,7 +62,7 @@ class DecisionNode(Node):
                       when="in meeting, social and tour modes"),
                   Sub(topics.NAVIGATION_STATE, m.NavigationState, when="in tour mode"),
                   Sub(topics.SPEAKER, m.Speaker, Latest(1), when="in social mode"),
-                  *(Sub(graph_wide(topic), m.GazeState, Latest(1),
+                  *(Sub(topics.graph_wide(topic), m.GazeState, Latest(1),
                         when="in social mode with agents: the other agents' gaze")
                     for topic in (topics.GAZE_STATE,
                                   topics.agent_topic("*", topics.GAZE_STATE))))

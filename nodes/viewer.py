@@ -13,7 +13,10 @@ and change the policy, the vergence source and the decision mode.
 
 With a group of agents (``cambio launch meeting agents:=true``) the overview shows where each
 agent looks: a line from its face to the point it fixates (or moves to), from each avatar's
-``/<name>/gaze/state`` and the main agent's ``/gaze/state``.
+``/<name>/gaze/state`` and the main agent's ``/gaze/state``; and the page's agent selector
+shows one agent at a time (:meth:`ViewerNode.show_agent`): the topics below become that agent's
+(``/bob/env/left/image``, ``/bob/gaze/state``, ...; the overview stays the scene's), a look
+asked from the page is that agent's request, and the live parameters are its nodes'.
 
 Subscribes (only once a browser is connected, for the images): ``/env/{left,right,overview}/
 image`` and ``/env/{left,right}/depth`` (Latest 1), ``/perception/fovea`` (Latest 1),
@@ -52,7 +55,8 @@ from cambio.requests import (
     parse_target,
     request_message,
 )
-from cambio.runtime import Latest, Node, Param, Pub, Sub, transport
+from cambio.runtime import KeepAll, Latest, Node, Param, Pub, Sub, transport
+from cambio.runtime.dispatch import Subscription
 from cambio.runtime.operations import GetParam, ListNodes, SetParam, request
 from cambio.runtime.priority import lower_priority
 from cambio.viewer import page
@@ -69,22 +73,31 @@ LIVE_PARAMS = {  # page name -> (node type, parameter); choices are read from th
     "decision_mode": ("decision", "mode"),
 }
 REGISTRY_PERIOD_S = 1.0
+SHOWN = "of the agent the page shows (the main agent's, or /<name>/... in a group)"
+AGENT_TOPICS = ((topics.GAZE_STATE, m.GazeState, KeepAll()),
+                (topics.JOINT_STATES, m.JointState, Latest(1)),
+                (topics.RECOGNITION, m.Recognition, KeepAll()),
+                (topics.ATTENTION_REQUEST, m.AttentionRequest, KeepAll()))
+"""The topics of the agent shown (topic, type, queue), besides its images."""
 
 
 class ViewerNode(Node):
     """The web viewer (see the module docstring)."""
 
     TYPE = "viewer"
-    PUBLISHES = (Pub(topics.ATTENTION_REQUEST, m.AttentionRequest),)
-    SUBSCRIBES = (Sub(topics.GAZE_STATE, m.GazeState, handler="on_gaze"),
-                  Sub(topics.JOINT_STATES, m.JointState, Latest(1), handler="on_joints"),
-                  Sub(topics.RECOGNITION, m.Recognition, handler="on_recognition"),
-                  Sub(topics.SCENE, m.Scene, Latest(1), handler="on_scene"),
-                  Sub(topics.ATTENTION_REQUEST, m.AttentionRequest, handler="on_request"),
-                  *(Sub(topics.image_topic(cam), m.Image, Latest(1), when=PAGE_OPEN)
-                    for cam in topics.CAMERAS),
-                  *(Sub(topics.depth_topic(cam), m.Depth, Latest(1), when=PAGE_OPEN)
-                    for cam in DEPTH_CAMERAS),
+    PUBLISHES = (Pub(topics.ATTENTION_REQUEST, m.AttentionRequest),
+                 Pub(topics.agent_topic("*", topics.ATTENTION_REQUEST), m.AttentionRequest,
+                     when="the looks asked for the agent of a group the page shows"))
+    SUBSCRIBES = (Sub(topics.SCENE, m.Scene, Latest(1), handler="on_scene"),
+                  *(Sub(topics.agent_topic(agent, topic), msg_type, queue, when=SHOWN)
+                    for agent in ("", "*")
+                    for topic, msg_type, queue in AGENT_TOPICS),
+                  Sub(topics.image_topic("overview"), m.Image, Latest(1), when=PAGE_OPEN),
+                  *(Sub(topics.agent_topic(agent, topic(cam)), msg_type, Latest(1),
+                        when=f"{PAGE_OPEN}, of the agent shown")
+                    for agent in ("", "*") for cam in DEPTH_CAMERAS
+                    for topic, msg_type in ((topics.image_topic, m.Image),
+                                            (topics.depth_topic, m.Depth))),
                   Sub(topics.agent_topic("*", topics.GAZE_STATE), m.GazeState, Latest(1),
                       when="one per avatar of the scene: the agents of a group"),
                   Sub(topics.FOVEA, m.Fovea, Latest(1), when=PAGE_OPEN),
@@ -115,6 +128,9 @@ class ViewerNode(Node):
         self._followed_agents: set[str] = set()  # the avatars whose gaze states are followed
         self._requests = page.RequestList()
         self._images_subscribed = False
+        self.agent = ""  # the agent the page shows: "" the main agent, else a group's NAME
+        self._agent_subs: list[Subscription] = []  # its topics' subscriptions
+        self._agents: list[str] = []  # the group's agents, from the graph's nodes
         self._worker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="viewer-graph")
         self._worker_ctx = zmq.Context()
         self._registry_busy = False
@@ -137,6 +153,7 @@ class ViewerNode(Node):
         except OSError as exc:  # its port in use, or a host it cannot listen on
             raise ConfigurationError(exc.strerror or str(exc)) from exc
         self.log.info("viewer at %s", self._server.url)
+        self.show_agent("")
         self.timer(50.0, self.serve_pages)
         self.timer(1.0 / REGISTRY_PERIOD_S, self.read_graph)
 
@@ -154,16 +171,48 @@ class ViewerNode(Node):
                  "joint_names": list(self._joint_names), "joints": self._joints.samples(),
                  "eye_errors": self._errors.samples(), "requests": self._requests.listed()}]
 
+    def show_agent(self, agent: str) -> None:
+        """Show agent ``agent`` ("" the main agent): its eyes, depth, fovea, saliency, gaze
+        state, joints, recognitions and requests, with the plots and the list started anew;
+        the overview stays the scene's."""
+        for sub in self._agent_subs:
+            self.unsubscribe(sub)
+        self.agent = agent
+        self._joints = page.History(self.params["history_s"])
+        self._errors = page.History(self.params["history_s"])
+        self._requests = page.RequestList()
+        self._gaze = None
+        self._cameras = {c: info for c, info in self._cameras.items() if c == "overview"}
+        own = {topics.GAZE_STATE: self.on_gaze, topics.JOINT_STATES: self.on_joints,
+               topics.RECOGNITION: self.on_recognition, topics.ATTENTION_REQUEST: self.on_request}
+        self._agent_subs = [self.subscribe(topics.agent_topic(agent, topic), msg_type,
+                                           own[topic], queue=queue)
+                            for topic, msg_type, queue in AGENT_TOPICS]
+        if self._images_subscribed:
+            self._subscribe_agent_images()
+        if self._server is not None:
+            self.server.set_state("agent", {"name": agent})
+            self._send(self._welcome())  # every page: the new agent's (empty) history
+
     def _subscribe_images(self) -> None:
-        for camera in topics.CAMERAS:
-            self.subscribe(topics.image_topic(camera), m.Image,
-                           lambda msg, c=camera: self.on_image(c, msg), queue=Latest(1))
-        for camera in DEPTH_CAMERAS:
-            self.subscribe(topics.depth_topic(camera), m.Depth,
-                           lambda msg, c=camera: self.on_depth(c, msg), queue=Latest(1))
-        self.subscribe(topics.FOVEA, m.Fovea, self.on_fovea, queue=Latest(1))
-        self.subscribe(topics.SALIENCY, m.Saliency, self.on_saliency, queue=Latest(1))
+        self.subscribe(topics.image_topic("overview"), m.Image,
+                       lambda msg: self.on_image("overview", msg), queue=Latest(1))
         self._images_subscribed = True
+        self._subscribe_agent_images()
+
+    def _subscribe_agent_images(self) -> None:
+        a = self.agent
+        for camera in DEPTH_CAMERAS:
+            self._agent_subs.append(self.subscribe(
+                topics.agent_topic(a, topics.image_topic(camera)), m.Image,
+                lambda msg, c=camera: self.on_image(c, msg), queue=Latest(1)))
+            self._agent_subs.append(self.subscribe(
+                topics.agent_topic(a, topics.depth_topic(camera)), m.Depth,
+                lambda msg, c=camera: self.on_depth(c, msg), queue=Latest(1)))
+        self._agent_subs.append(self.subscribe(topics.agent_topic(a, topics.FOVEA), m.Fovea,
+                                               self.on_fovea, queue=Latest(1)))
+        self._agent_subs.append(self.subscribe(topics.agent_topic(a, topics.SALIENCY),
+                                               m.Saliency, self.on_saliency, queue=Latest(1)))
 
     def on_image(self, camera: str, msg: m.Image) -> None:
         self._cameras[camera] = msg.camera
@@ -267,8 +316,14 @@ class ViewerNode(Node):
             self._look(command)
         elif op == "set_param":
             self._set_live_param(browser, command)
+        elif op == "agent":
+            name = command.get("name")
+            if name != "" and name not in self._agents:
+                raise ValueError(f"no agent {_echo(name)} in the graph (agents: "
+                                 f"{', '.join(self._agents) or 'none but the main one'})")
+            self.show_agent(name)
         else:
-            raise ValueError(f"unknown op {op!r} (expected 'look' or 'set_param')")
+            raise ValueError(f"unknown op {op!r} (expected 'look', 'set_param' or 'agent')")
 
     def _look(self, command: dict) -> None:
         target = {k: v for k, v in command.items() if k != "op"}
@@ -288,7 +343,7 @@ class ViewerNode(Node):
         rid = new_request_id()
         topic, msg = request_message(spec, rid, direct=False)
         self._send(self._requests.requested(rid, spec.describe(), page.PAGE, time.monotonic()))
-        self.publish(topic, msg)
+        self.publish(topics.agent_topic(self.agent, topic), msg)  # the agent shown looks
 
     def _set_live_param(self, browser: int, command: dict) -> None:
         name, value = command.get("name"), command.get("value")
@@ -310,7 +365,12 @@ class ViewerNode(Node):
                 if isinstance(e, dict) and e.get("type") != "client"}
 
     def _node_of_type(self, nodes: dict[str, dict], node_type: str) -> tuple[str, dict] | None:
-        found = sorted((n, e) for n, e in nodes.items() if e.get("type") == node_type)
+        """The shown agent's node of ``node_type`` (``bob/control``; ``control`` for the main
+        agent), else the first of that type outside any group's agent."""
+        prefix = f"{self.agent}/" if self.agent else ""
+        found = sorted((n, e) for n, e in nodes.items() if e.get("type") == node_type
+                       and n.startswith(prefix) and (prefix or n.split("/")[0] not in
+                                                     self._agents))
         return found[0] if found else None
 
     def _read_registry(self) -> None:
@@ -321,6 +381,9 @@ class ViewerNode(Node):
                      "heartbeat_age_s": e.get("heartbeat_age_s")}
                     for n, e in sorted(nodes.items())]
             self.server.set_state("nodes", {"nodes": rows})
+            self._agents = sorted({n.split("/")[0] for n, e in nodes.items()
+                                   if e.get("type") == "control" and n.count("/") == 1})
+            self.server.set_state("agents", {"agents": self._agents, "shown": self.agent})
             params = {}
             for key, (node_type, param) in LIVE_PARAMS.items():
                 found = self._node_of_type(nodes, node_type)

@@ -164,6 +164,18 @@ def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:
         all_look_at(c, "alice", timeout=40)
 
 
+def eye_pixels(page, camera: str) -> np.ndarray:
+    """The pixels the page draws for ``camera`` (RGBA, read back from the browser's canvas)."""
+    data = page.evaluate("""async camera => {
+        const img = document.querySelector(`img[data-camera="${camera}"]`);
+        while (!(img.complete && img.naturalWidth)) await new Promise(r => setTimeout(r, 10));
+        const c = document.createElement('canvas');
+        c.width = img.naturalWidth; c.height = img.naturalHeight;
+        const ctx = c.getContext('2d'); ctx.drawImage(img, 0, 0);
+        return Array.from(ctx.getImageData(0, 0, c.width, c.height).data); }""", camera)
+    return np.asarray(data, np.uint8)
+
+
 def overview_pixel(info: m.CameraInfo, world: np.ndarray) -> np.ndarray:
     """Pinhole projection of a world point (m) into the camera (pixels), worked out here."""
     pose = info.pose_matrix()
@@ -208,6 +220,32 @@ def test_the_viewer_draws_where_each_agent_looks(graph) -> None:
         # judged as a user sees it: the lines are drawn, yellow, over the overview
         shot = page.locator("#view-overview .frame").screenshot(
             path=str(ARTIFACTS / "agents-overview.png"))
+        # the agent selector: bob's eyes on the page, and the page's looks are bob's
+        assert page.locator("#agent-choice").is_visible()
+        assert page.eval_on_selector_all("#agent option", "os => os.map(o => o.value)") == [
+            "", "alice", "bob", "carol"]
+        page.select_option("#agent", "bob")
+        for a in ("", "bob"):
+            c.subscribe(topics.agent_topic(a, topics.image_topic("left")), m.Image)
+        c.subscribe("/bob/attention/request", m.AttentionRequest)
+        deadline = time.monotonic() + 60
+        while True:  # the page's left eye, closer to bob's left eye than to the agent's
+            drawn = eye_pixels(page, "left").reshape(256, 256, 4)[..., :3].astype(int)
+            theirs = {a: c.inbox[c.topic(topics.agent_topic(a, topics.image_topic("left")))]
+                      for a in ("", "bob")}
+            if all(theirs.values()):
+                diff = {a: float(np.abs(drawn - box[-1].image.astype(int)).mean())
+                        for a, box in theirs.items()}
+                if diff["bob"] < 2.0 < diff[""]:
+                    break
+            assert time.monotonic() < deadline, "the page never showed bob's left eye"
+            c.spin_for(0.3)
+        page.screenshot(path=str(ARTIFACTS / "agents-viewer-bob.png"))
+        page.select_option("#object", "table")
+        page.click("#object-form button")
+        asked = c.wait_for("/bob/attention/request", lambda r: r.object == "table",
+                           timeout=30, msg_type=m.AttentionRequest)
+        assert asked.kind == "object"
     bgr = cv2.imdecode(np.frombuffer(shot, np.uint8), cv2.IMREAD_COLOR).astype(int)
     yellow = (bgr[..., 2] > 200) & (bgr[..., 1] > 170) & (bgr[..., 0] < 90)
     assert yellow.sum() > 100, f"{yellow.sum()} yellow pixels in the overview"

@@ -83,3 +83,26 @@ def test_a_pass_gives_each_subscription_at_most_its_budget_beyond_one_message() 
     assert all(share <= n <= share + 1 for n in delivered.values()), delivered
     assert clock.t - start <= 2 * (DISPATCH_BUDGET_S + 0.002)
     assert d.has_pending
+
+
+def test_an_unsubscribed_callback_gets_nothing_more_even_mid_pass() -> None:
+    clock = Clock()
+    d = dispatcher(clock)
+    got: list = []
+    kept: list = []
+    subs = {}
+
+    def first(msg) -> None:  # ends its own subscription at its first message
+        got.append(msg)
+        assert not d.remove(subs["first"])  # another subscription of the topic remains
+
+    subs["first"] = d.add("/gaze/state", None, first, KeepAll(), raw=True)
+    subs["second"] = d.add("/gaze/state", None, kept.append, KeepAll(), raw=True)
+    queue(d, "/gaze/state", 5)
+    while d.queued():
+        d.dispatch()
+    assert len(got) == 1 and len(kept) == 5
+    assert d.remove(subs["second"])  # the topic's last: the socket may unsubscribe it
+    assert not d.covers("/gaze/state") and not d.remove(subs["second"])
+    queue(d, "/gaze/state", 3)  # the socket's last messages in flight are dropped
+    assert not d.queued() and "/gaze/state" not in d.stats()

@@ -30,6 +30,10 @@ FED_FROM_OUTSIDE = {
                        "for real cameras is fed by none",
     "/*/navigation/state": "an agent of a group has no navigation node: only the main agent "
                            "tours (its decision subscribes it in mode tour alone)",
+    **{f"/*{topic}": "the viewer's, of the agent of a group its page shows: published by that "
+                     "agent's nodes and its eyes' renderer; none in a graph of one agent"
+       for topic in ("/env/left/image", "/env/right/image", "/env/left/depth", "/env/right/depth",
+                     "/decision/recognition")},
 }
 """Topics a packaged graph subscribes to that no node of it publishes, and who feeds them."""
 

@@ -57,7 +57,6 @@ from cambio.kinematics import JOINT_NAMES, tilt_pose
 from cambio.messages import topics
 from cambio.render.scene import AvatarSpec
 from cambio.render.scene_message import avatars
-from cambio.runtime.wiring import graph_wide
 
 if TYPE_CHECKING:
     from cambio.decision.core import DecisionCore, Output
@@ -367,7 +366,7 @@ class Social(_Participants):
         if not self.core.params["agents"] or self.core.scene is None:
             return {}
         main = {o.name for o in self.core.scene.objects if o.id == m.SELF_ID}
-        return {av.name: graph_wide(topics.GAZE_STATE if av.name in main
+        return {av.name: topics.graph_wide(topics.GAZE_STATE if av.name in main
                                     else topics.agent_topic(av.name, topics.GAZE_STATE))
                 for av in self.participants}
 

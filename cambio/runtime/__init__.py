@@ -5,10 +5,10 @@ from .node import Node, master_endpoint
 from .operations import GetParam, Info, ListParams, OperationError, SetParam
 from .params import Param, ParamError, resolve_params
 from .registry import Registry
-from .wiring import ANY, KeepAll, Latest, Pub, QueuePolicy, Sub, WiringError, graph_wide
+from .wiring import ANY, KeepAll, Latest, Pub, QueuePolicy, Sub, WiringError
 
 __all__ = [
     "ANY", "GetParam", "GraphClient", "Info", "KeepAll", "Latest", "ListParams", "Node",
     "OperationError", "Param", "ParamError", "Pub", "QueuePolicy", "Registry", "SetParam",
-    "Sub", "WiringError", "graph_wide", "master_endpoint", "resolve_params",
+    "Sub", "WiringError", "master_endpoint", "resolve_params",
 ]

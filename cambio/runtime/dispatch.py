@@ -114,6 +114,22 @@ class Dispatcher:
     def covers(self, topic: str) -> bool:
         return topic in self.subs
 
+    def remove(self, sub: Subscription) -> bool:
+        """Drop ``sub`` and what it holds undelivered; True when it was its topic's last (the
+        caller unsubscribes the socket)."""
+        subs = self.subs.get(sub.topic, [])
+        if not any(s is sub for s in subs):
+            return False
+        subs[:] = [s for s in subs if s is not sub]
+        sub.pending.clear()  # a pass under way delivers none of it
+        sub.pending_bytes = 0
+        if subs:
+            return False
+        del self.subs[sub.topic]
+        del self._by_frame[topic_frame(sub.topic)]
+        del self._by_frame[shm.shared_topic_frame(topic_frame(sub.topic))]
+        return True
+
     def add_timer(self, rate_hz: float, callback: Callable[[], None], now: float) -> None:
         if not rate_hz > 0:
             raise ValueError(f"timer rate must be > 0 Hz, got {rate_hz}")
@@ -173,7 +189,7 @@ class Dispatcher:
         for sub in subs:
             deadline = self._clock() + DISPATCH_BUDGET_S
             for i in range(min(len(sub.pending), MAX_DISPATCH_PER_PASS)):
-                if i and self._clock() > deadline:
+                if (i and self._clock() > deadline) or not sub.pending:  # or unsubscribed
                     break
                 self._deliver(sub)
             self.has_pending = self.has_pending or bool(sub.pending)

@@ -248,6 +248,14 @@ class Node:
         check_hand_subscription(type(self), topic)
         return self._subscribe(topic, msg_type, callback, queue, raw)
 
+    def unsubscribe(self, sub: Subscription) -> None:
+        """End a subscription :meth:`subscribe` returned: its callback gets nothing more, not
+        even what was queued for it; the socket stops receiving the topic once no
+        subscription of this node wants it."""
+        if self._dispatcher.remove(sub):
+            self._io.subscriber.unsubscribe(sub.topic)
+        self._changed_wiring()
+
     def timer(self, rate_hz: float, callback: Callable[[], None]) -> None:
         """Call ``callback()`` ``rate_hz`` times a second (skipping ticks rather than bursting)."""
         self._dispatcher.add_timer(rate_hz, callback, time.monotonic())

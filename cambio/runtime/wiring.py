@@ -21,6 +21,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any, TypeVar
 
 from cambio.messages import Message
+from cambio.messages.topics import GRAPH_WIDE_PREFIX
 
 D = TypeVar("D", "Pub", "Sub")
 
@@ -110,18 +111,6 @@ def check_hand_subscription(node_class: type, topic: str) -> None:
                               f"SUBSCRIBES names the handler {d.handler!r}: the runtime "
                               f"subscribes it at start (drop the subscribe call, or the "
                               f"handler)")
-
-
-GRAPH_WIDE_PREFIX = "//"
-"""A topic named ``//x/y`` (as a node names it, or as a remap's target) is the graph-wide
-``/x/y`` whatever the node's namespace: the one scene every agent of a group sees
-(``//env/scene``), another agent's topics (``//bob/gaze/state``)."""
-
-
-def graph_wide(topic: str) -> str:
-    """The name that reaches graph-wide ``topic`` (``/env/scene`` → ``//env/scene``) from a
-    node in any namespace."""
-    return "/" + topic
 
 
 def resolve_topic(name: str, remap: Mapping[str, str], namespace: str) -> str:

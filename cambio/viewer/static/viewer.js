@@ -139,6 +139,8 @@ const handlers = {
         : `${n.state} (${fmt(n.heartbeat_age_s, 1)} s)`])));
   },
   params(msg) { showParams(msg.params); },
+  agents(msg) { fillAgents(msg.agents, msg.shown); },
+  agent(msg) { $("#agent").value = msg.name; },
   param(msg) { const el = $(`#param-${msg.name}`); if (el) el.value = msg.value; },
   outcome(msg) { showOutcome(msg); },
   error(msg) { showError(msg.message); },
@@ -279,6 +281,17 @@ function onCameraClick(event) {
   const u = ((event.clientX - rect.left) / rect.width) * width;
   const v = ((event.clientY - rect.top) / rect.height) * height;
   send({ op: "look", pixel: [u, v], camera: img.dataset.camera });
+}
+
+// a group's agents (cambio launch meeting agents:=true): the page shows one at a time
+function fillAgents(names, shown) {
+  const select = $("#agent");
+  const values = ["", ...names];
+  if ([...select.options].map((o) => o.value).join() !== values.join()) {
+    select.replaceChildren(new Option("agent (main)", ""), ...names.map((n) => new Option(n, n)));
+  }
+  select.value = shown;
+  $("#agent-choice").hidden = names.length === 0;
 }
 
 function fillObjects(names) {
@@ -449,6 +462,9 @@ $("#world-form").addEventListener("submit", (event) => {
     return;
   }
   send({ op: "look", world: numbers });
+});
+$("#agent").addEventListener("change", (event) => {
+  send({ op: "agent", name: event.target.value });
 });
 showLegend($("#error-legend"), EYE_SERIES);
 setInterval(drawPlots, 100);
