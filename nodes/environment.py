@@ -93,6 +93,17 @@ def load_setup(scene: str, head: str) -> tuple[Scene, HeadDescription]:
     return loaded, description
 
 
+EYE_CAMERA_PARAMS = (
+    Param("width", int, 256, "eye image width (pixels)", min=8, max=4096),
+    Param("height", int, 256, "eye image height (pixels)", min=8, max=4096),
+    Param("fov_deg", float, 60.0, "eye cameras' horizontal field of view (deg)",
+          min=1.0, max=170.0),
+    Param("near", float, 0.05, "near clip plane (m)", min=1e-3),
+    Param("far", float, 30.0, "far clip plane (m)", min=0.1),
+)
+"""The eye cameras' parameters, the environment's and each eyes node's (nodes/eyes.py)."""
+
+
 class EnvironmentNode(Node):
     PUBLISHES = (*(Pub(topics.image_topic(cam), m.Image) for cam in topics.CAMERAS),
                  *(Pub(topics.depth_topic(cam), m.Depth) for cam in topics.CAMERAS),
@@ -116,12 +127,7 @@ class EnvironmentNode(Node):
               min=0.1, live=False),
         Param("max_rate_hz", float, 60.0, "upper bound on renders triggered by joint states (Hz)",
               min=0.1, live=False),
-        Param("width", int, 256, "eye image width (pixels)", min=8, max=4096),
-        Param("height", int, 256, "eye image height (pixels)", min=8, max=4096),
-        Param("fov_deg", float, 60.0, "eye cameras' horizontal field of view (deg)",
-              min=1.0, max=170.0),
-        Param("near", float, 0.05, "near clip plane (m)", min=1e-3),
-        Param("far", float, 30.0, "far clip plane (m)", min=0.1),
+        *EYE_CAMERA_PARAMS,
         Param("overview_rate_hz", float, 10.0, "overview render rate (Hz); 0 = off", min=0.0,
               live=False),
         Param("overview_width", int, 0, "overview width (pixels); 0 = the scene file's", min=0),

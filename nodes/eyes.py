@@ -27,6 +27,7 @@ from cambio import messages as m
 from cambio.kinematics import JOINT_NAMES
 from cambio.kinematics.body import BodyTracker
 from cambio.messages import topics
+from cambio.nodes.environment import EYE_CAMERA_PARAMS
 from cambio.render import Renderer
 from cambio.render.scene_message import scene_of_message
 from cambio.runtime import Latest, Node, Param, ParamError, Pub, Sub
@@ -50,12 +51,7 @@ class EyesNode(Node):
         Param("count", int, 1, "how many renderers share the agents", min=1, live=False),
         Param("rate_hz", float, 30.0, "render rate of each agent's eyes (Hz)", min=0.1,
               live=False),
-        Param("width", int, 256, "eye image width (pixels)", min=8, max=4096),
-        Param("height", int, 256, "eye image height (pixels)", min=8, max=4096),
-        Param("fov_deg", float, 60.0, "eye cameras' horizontal field of view (deg)",
-              min=1.0, max=170.0),
-        Param("near", float, 0.05, "near clip plane (m)", min=1e-3),
-        Param("far", float, 30.0, "far clip plane (m)", min=0.1),
+        *EYE_CAMERA_PARAMS,
     )
 
     def __init__(self, name: str, **options: Any) -> None:

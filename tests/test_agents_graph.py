@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 
@@ -26,7 +24,7 @@ from cambio.runtime import GraphClient
 from cambio.runtime.operations import Info
 from tests.support.browser import ARTIFACTS, browser_turn, chromium, open_viewer
 from tests.support.geometry import eyes_off_deg
-from tests.support.graph import LIGHT_RATES, LaunchedGraph, graph_env, launched
+from tests.support.graph import LIGHT_RATES, LaunchedGraph, cambio_speak, launched
 
 pytestmark = pytest.mark.processes
 
@@ -49,10 +47,6 @@ def graph() -> Iterator[LaunchedGraph]:
         yield graph
 
 
-def speak(graph: LaunchedGraph, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cambio.cli.main", "speak", *args,
-                           "--timeout", "30"], env=graph_env(graph.master),
-                          capture_output=True, text=True, timeout=60)
 
 
 def gaze_topic(agent: str) -> str:
@@ -94,7 +88,7 @@ def test_after_each_speaker_every_other_agent_fixates_his_face(graph) -> None:
         for a in AGENTS:
             c.subscribe(gaze_topic(a), m.GazeState)
         for speaker in ("bob", "carol", "agent"):
-            done = speak(graph, speaker)
+            done = cambio_speak(graph, speaker)
             assert done.returncode == 0 and done.stdout.strip() == f"speaker: {speaker}", \
                 done.stdout + done.stderr
             off = all_look_at(c, speaker, timeout=40)
@@ -149,7 +143,7 @@ def test_the_agents_nodes_run_below_the_renderers_priority(graph) -> None:
 
 
 def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:
-    done = speak(graph, "alice")
+    done = cambio_speak(graph, "alice")
     assert done.returncode == 0, done.stdout + done.stderr
     with GraphClient(master=graph.master) as c:
         pid = c.graph_nodes()["bob/control"]["pid"]
@@ -186,7 +180,7 @@ def overview_pixel(info: m.CameraInfo, world: np.ndarray) -> np.ndarray:
 
 def test_the_viewer_draws_where_each_agent_looks(graph) -> None:
     url = graph.wait_for_output(r"viewer at (http://\S+)", timeout=30)[0].group(1)
-    done = speak(graph, "carol")
+    done = cambio_speak(graph, "carol")
     assert done.returncode == 0, done.stdout + done.stderr
     with GraphClient(master=graph.master) as c, browser_turn(), chromium() as browser:
         c.subscribe(topics.SCENE, m.Scene)

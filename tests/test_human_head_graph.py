@@ -10,8 +10,6 @@ from __future__ import annotations
 import math
 import os
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 
@@ -24,7 +22,7 @@ from cambio.messages import topics
 from cambio.render.scene_message import avatars
 from cambio.runtime import GraphClient
 from tests.support.geometry import eyes_off_deg
-from tests.support.graph import LIGHT_RATES, LaunchedGraph, graph_env, launched
+from tests.support.graph import LIGHT_RATES, LaunchedGraph, cambio_speak, launched
 
 pytestmark = pytest.mark.processes
 
@@ -45,10 +43,6 @@ def graph() -> Iterator[LaunchedGraph]:
         yield graph
 
 
-def speak(graph: LaunchedGraph, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cambio.cli.main", "speak", *args,
-                           "--timeout", "30"], env=graph_env(graph.master),
-                          capture_output=True, text=True, timeout=60)
 
 
 def fixations_on(c: GraphClient, wanted: set[str], count: int, timeout: float
@@ -90,7 +84,7 @@ def test_the_speaking_agent_fixates_each_avatar_with_a_persons_eye_range(graph) 
 
 
 def test_when_bob_speaks_the_agent_and_the_others_look_at_his_face(graph) -> None:
-    done = speak(graph, "bob")
+    done = cambio_speak(graph, "bob")
     assert done.returncode == 0 and done.stdout.strip() == "speaker: bob", \
         done.stdout + done.stderr
     with GraphClient(master=graph.master) as c:
@@ -116,11 +110,11 @@ def test_when_bob_speaks_the_agent_and_the_others_look_at_his_face(graph) -> Non
 
 
 def test_a_speaker_who_is_no_participant_is_refused_and_silence_is_acknowledged(graph) -> None:
-    refused = speak(graph, "zed")
+    refused = cambio_speak(graph, "zed")
     assert refused.returncode == 1, refused.stdout + refused.stderr
     assert "'zed' is no participant" in refused.stderr
     assert all(name in refused.stderr for name in ("agent", *AVATARS)), refused.stderr
-    silent = speak(graph, "--none")
+    silent = cambio_speak(graph, "--none")
     assert silent.returncode == 0 and silent.stdout.strip() == "speaker: nobody", \
         silent.stdout + silent.stderr
     with GraphClient(master=graph.master) as c:  # latched: a late reader has it within 1 s
@@ -130,7 +124,7 @@ def test_a_speaker_who_is_no_participant_is_refused_and_silence_is_acknowledged(
 
 
 def test_a_killed_floor_respawns_with_its_speaker(graph) -> None:
-    done = speak(graph, "carol")
+    done = cambio_speak(graph, "carol")
     assert done.returncode == 0, done.stdout + done.stderr
     with GraphClient(master=graph.master) as c:
         pid = c.graph_nodes()["floor"]["pid"]

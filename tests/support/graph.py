@@ -33,7 +33,8 @@ from cambio.scenario.graph import free_endpoint as free_tcp_endpoint
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
-__all__ = ["REPO_ROOT", "HandGraph", "LaunchedGraph", "alive", "free_tcp_endpoint", "graph_env",
+__all__ = ["REPO_ROOT", "HandGraph", "LaunchedGraph", "alive", "cambio_speak", "free_tcp_endpoint",
+           "graph_env",
            "graph_processes", "interrupt", "launched", "still_alive"]
 
 
@@ -149,6 +150,13 @@ def _declared_arguments(launch_file: str | Path) -> set[str]:
         return {a.name for a in launch_arguments(launch_file)}
     except LaunchError:
         return set()
+
+
+def cambio_speak(graph: LaunchedGraph, *args: str) -> subprocess.CompletedProcess:
+    """``cambio speak ARGS`` against ``graph`` (``NAME`` or ``--none``), as a user types it."""
+    return subprocess.run([sys.executable, "-m", "cambio.cli.main", "speak", *args,
+                           "--timeout", "30"], env=graph_env(graph.master),
+                          capture_output=True, text=True, timeout=60)
 
 
 def alive(pid: int) -> bool:
