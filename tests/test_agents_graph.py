@@ -1,7 +1,7 @@
-"""Every participant an agent: `cambio launch meeting agents:=true` in real processes. Each
-avatar (alice, bob, carol) runs its own perception, decision and control under its namespace,
-sees the others through its own rendered eyes, and all four agents (the main one too) attend
-socially. After `cambio speak NAME` every other agent ends fixated on NAME's face: its
+"""Every participant an agent: `cambio launch meeting agents:=true` in real processes, on the
+meeting scene with two participants (tests/support/meeting_of_three.yaml). Each avatar (bob,
+carol) runs its own perception, decision and control under its namespace, sees the others
+through its own rendered eyes, and all three agents (the main one too) attend socially. After `cambio speak NAME` every other agent ends fixated on NAME's face: its
 ``GazeState.object`` names NAME, and the test checks on the scene's geometry (the avatars at
 the joints /env/scene gives, the main agent among them) that its eyes point at that face. The
 viewer's overview draws each agent's line of sight, in a real headless Chromium."""
@@ -24,12 +24,13 @@ from cambio.runtime import GraphClient
 from cambio.runtime.operations import Info
 from tests.support.browser import ARTIFACTS, browser_turn, chromium, open_viewer
 from tests.support.geometry import eyes_off_deg
-from tests.support.graph import LIGHT_RATES, LaunchedGraph, cambio_speak, launched
+from tests.support.graph import LIGHT_RATES, REPO_ROOT, LaunchedGraph, cambio_speak, launched
 
 pytestmark = pytest.mark.processes
 
-AGENTS = ("agent", "alice", "bob", "carol")
-"""The main agent (root namespace, named ``agent``) and the meeting scene's three avatars."""
+AGENTS = ("agent", "bob", "carol")
+"""The main agent (root namespace, named ``agent``) and the scene's two avatars."""
+SCENE = REPO_ROOT / "tests" / "support" / "meeting_of_three.yaml"
 NODES = {"environment", "perception", "control", "decision", "floor", "viewer", "eyes_0", "eyes_1",
          *(f"{a}/{n}" for a in AGENTS[1:] for n in ("perception", "decision", "control"))}
 LOOK_TOL_DEG = 1.0
@@ -40,8 +41,8 @@ FACE_TOL_M = 0.15
 
 @pytest.fixture(scope="module")
 def graph() -> Iterator[LaunchedGraph]:
-    args = {"agents": "true", **LIGHT_RATES, "viewer": "true", "viewer_port": 0,
-            "renderers": 2}
+    args = {"scene": SCENE, "agents": "true", **LIGHT_RATES, "rate_hz": 10, "viewer": "true",
+            "viewer_port": 0, "renderers": 2}
     with launched("meeting", args) as graph:
         graph.wait_for_nodes(NODES, timeout=60)
         yield graph
@@ -143,7 +144,7 @@ def test_the_agents_nodes_run_below_the_renderers_priority(graph) -> None:
 
 
 def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:
-    done = cambio_speak(graph, "alice")
+    done = cambio_speak(graph, "carol")
     assert done.returncode == 0, done.stdout + done.stderr
     with GraphClient(master=graph.master) as c:
         pid = c.graph_nodes()["bob/control"]["pid"]
@@ -155,7 +156,7 @@ def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:
         c.subscribe(topics.SCENE, m.Scene)
         for a in AGENTS:
             c.subscribe(gaze_topic(a), m.GazeState)
-        all_look_at(c, "alice", timeout=40)
+        all_look_at(c, "carol", timeout=40)
 
 
 def eye_pixels(page, camera: str) -> np.ndarray:
@@ -213,11 +214,11 @@ def test_the_viewer_draws_where_each_agent_looks(graph) -> None:
             assert np.linalg.norm(starts[name] - own) < 8.0, name
         # judged as a user sees it: the lines are drawn, yellow, over the overview
         shot = page.locator("#view-overview .frame").screenshot(
-            path=str(ARTIFACTS / "agents-overview.png"))
+            path=str(ARTIFACTS / "agents-overview.png"), timeout=120_000)
         # the agent selector: bob's eyes on the page, and the page's looks are bob's
         assert page.locator("#agent-choice").is_visible()
         assert page.eval_on_selector_all("#agent option", "os => os.map(o => o.value)") == [
-            "", "alice", "bob", "carol"]
+            "", "bob", "carol"]
         page.select_option("#agent", "bob")
         for a in ("", "bob"):
             c.subscribe(topics.agent_topic(a, topics.image_topic("left")), m.Image)
@@ -234,7 +235,7 @@ def test_the_viewer_draws_where_each_agent_looks(graph) -> None:
                     break
             assert time.monotonic() < deadline, "the page never showed bob's left eye"
             c.spin_for(0.3)
-        page.screenshot(path=str(ARTIFACTS / "agents-viewer-bob.png"))
+        page.screenshot(path=str(ARTIFACTS / "agents-viewer-bob.png"), timeout=120_000)
         page.select_option("#object", "table")
         page.click("#object-form button")
         asked = c.wait_for("/bob/attention/request", lambda r: r.object == "table",

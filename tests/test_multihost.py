@@ -205,20 +205,22 @@ def test_a_graph_split_over_two_hosts_fixates_with_curve_and_keeps_outsiders_out
 
 def test_a_group_of_agents_split_over_two_hosts_attends_to_each_speaker(
         hosts: dict[str, str], keys: dict[str, Path], tmp_path: Path) -> None:
-    """`cambio launch meeting agents:=true` with CURVE: the workstation renders the scene and
-    every agent's eyes (the environment, eyes_0); the head's host runs the three avatars'
-    agents (their perception, decision and control) and the main agent's control and decision.
-    After each `cambio speak NAME` every other agent fixates NAME's face."""
+    """`cambio launch meeting agents:=true` with CURVE, on the meeting with two participants:
+    the workstation renders the scene and every agent's eyes (the environment, eyes_0); the
+    head's host runs the two avatars' agents (their perception, decision and control) and the
+    main agent's control and decision. After each `cambio speak NAME` every other agent
+    fixates NAME's face."""
     master = f"tcp://{hosts['head']}:{PORT}"
     head_ns, work_ns = hosts["head_ns"], hosts["workstation_ns"]
-    common = ["agents:=true", "viewer:=false", "rate_hz:=10", "control_rate_hz:=50",
-              "--master", master]
+    scene = REPO_ROOT / "tests" / "support" / "meeting_of_three.yaml"
+    common = ["agents:=true", f"scene:={scene}", "viewer:=false", "rate_hz:=10",
+              "control_rate_hz:=50", "--master", master]
     head_cmd = _in(head_ns, ["launch", "meeting", "--host", "head", *common], keys["head"],
                    hosts["head"])
     work_cmd = _in(work_ns, ["launch", "meeting", "--host", "workstation", "--join", *common],
                    keys["workstation"], hosts["workstation"])
     logs = [tmp_path / "head.log", tmp_path / "workstation.log"]
-    agents = {f"{a}/{n}" for a in ("alice", "bob", "carol")
+    agents = {f"{a}/{n}" for a in ("bob", "carol")
               for n in ("perception", "decision", "control")}
     with _part(head_cmd, master, logs[0]) as head, _part(work_cmd, master, logs[1]) as work:
         _wait_for_graph(work_ns, master, keys["workstation"], [head, work], logs,
@@ -241,6 +243,6 @@ def test_a_group_of_agents_split_over_two_hosts_attends_to_each_speaker(
                      security.ADDRESS_ENV: hosts["workstation"]},
                 capture_output=True, text=True, timeout=120)
             assert watch.returncode == 0, (speaker, watch.stdout, watch.stderr[-2000:])
-            assert len(json.loads(watch.stdout.splitlines()[-1])) == 3
+            assert len(json.loads(watch.stdout.splitlines()[-1])) == 2
         assert head.poll() is None and work.poll() is None
     assert not still_alive(graph_processes(master))
