@@ -8,6 +8,7 @@ viewer's overview draws each agent's line of sight, in a real headless Chromium.
 
 from __future__ import annotations
 
+import collections
 import os
 import signal
 import time
@@ -220,20 +221,22 @@ def test_the_viewer_draws_where_each_agent_looks(graph) -> None:
         assert page.eval_on_selector_all("#agent option", "os => os.map(o => o.value)") == [
             "", "bob", "carol"]
         page.select_option("#agent", "bob")
-        for a in ("", "bob"):
-            c.subscribe(topics.agent_topic(a, topics.image_topic("left")), m.Image)
+        recent = {}
+        for a in ("", "bob"):  # each eye's last frames: the page may show one a little late
+            topic = c.topic(topics.agent_topic(a, topics.image_topic("left")))
+            recent[a] = c.inbox[topic] = collections.deque(maxlen=50)
+            c.subscribe(topic, m.Image)
         c.subscribe("/bob/attention/request", m.AttentionRequest)
-        deadline = time.monotonic() + 60
-        while True:  # the page's left eye, closer to bob's left eye than to the agent's
+        deadline = time.monotonic() + 120
+        diff: dict[str, float] = {}
+        while True:  # the page's left eye: one of bob's frames, none of the main agent's
             drawn = eye_pixels(page, "left").reshape(256, 256, 4)[..., :3].astype(int)
-            theirs = {a: c.inbox[c.topic(topics.agent_topic(a, topics.image_topic("left")))]
-                      for a in ("", "bob")}
-            if all(theirs.values()):
-                diff = {a: float(np.abs(drawn - box[-1].image.astype(int)).mean())
-                        for a, box in theirs.items()}
-                if diff["bob"] < 2.0 < diff[""]:
+            if all(recent.values()):
+                diff = {a: min(float(np.abs(drawn - f.image.astype(int)).mean()) for f in box)
+                        for a, box in recent.items()}
+                if diff["bob"] < 1.0 and diff[""] > 5.0:
                     break
-            assert time.monotonic() < deadline, "the page never showed bob's left eye"
+            assert time.monotonic() < deadline, f"the page never showed bob's left eye: {diff}"
             c.spin_for(0.3)
         page.screenshot(path=str(ARTIFACTS / "agents-viewer-bob.png"), timeout=120_000)
         page.select_option("#object", "table")
