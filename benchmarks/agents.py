@@ -15,11 +15,12 @@ round the participants), 256×256 eye images with depth and identity rendered at
   own counters, read through ``info`` at the start and the end of the window);
 - the speaker-to-listeners fixation latency: from each new speaker on ``/meeting/speaker`` to
   the moment every other agent's latest gaze state is fixated on him (``object`` names him);
-  p50, p99 and the changes that did not end so within the 3 s turn;
+  the speaker changes seen, p50, p99 and the changes that did not end so within the turn;
 - the share of a listener's face time on the speaker (every gaze state sampled at 20 Hz),
   beside Vertegaal et al. 2001's 88 % (four-person conversations);
-- CPU (% of one core) and memory (RSS) of each agent's own three nodes, and of the shared
-  processes (environment, floor, the main agent's navigation); the load average.
+- CPU (% of one core) and memory (RSS) of each agent's own three nodes (the main agent's
+  included when it is alone), of the environment and of the eyes' renderers; the whole graph's
+  CPU and the load average.
 
 Prints one table; docs/agents.md keeps the results with the command that gave them.
 """
@@ -211,6 +212,7 @@ def measure(count: int, args: argparse.Namespace, work: Path) -> dict:
         "agent_rss": statistics.mean(own_rss) if own_rss else
         sum(rss[n] for n in ("perception", "decision", "control")),
         "environment_cpu": cpu["environment"],
+        "renderers_cpu": sum(v for n, v in cpu.items() if n.startswith("eyes_")),
         "total_cpu": sum(cpu.values()), "load": os.getloadavg()[0],
     }
 
@@ -228,8 +230,9 @@ def main() -> None:
         parser.error("--agents: counts of at least 1")
     print(f"{os.cpu_count()} CPUs; speaker every {TURN_S:g} s; eyes 256×256 with depth and ids "
           f"asked at {args.rate_hz:g} Hz; {args.seconds:g} s measured after {args.warmup:g} s")
-    header = ("agents", "eye Hz min", "eye Hz p50", "latency p50", "latency p99", "missed",
-              "on speaker", "CPU/agent", "RSS/agent", "environment", "all", "load")
+    header = ("agents", "eye Hz min", "eye Hz p50", "changes", "latency p50", "latency p99",
+              "missed", "on speaker", "CPU/agent", "RSS/agent", "environment", "renderers",
+              "all", "load")
     print(" | ".join(header))
     with tempfile.TemporaryDirectory() as tmp:
         for count in args.agents:
@@ -238,10 +241,11 @@ def main() -> None:
             share = f"{100 * r['share']:.0f} %" if r["share"] is not None else "—"
             print(" | ".join((
                 str(r["count"]), f"{r['rate_min']:.1f}", f"{r['rate_median']:.1f}",
-                f"{percentile(lat, 0.5):.2f} s" if lat else "—",
+                str(len(lat) + r["missed"]), f"{percentile(lat, 0.5):.2f} s" if lat else "—",
                 f"{percentile(lat, 0.99):.2f} s" if lat else "—",
                 f"{r['missed']}", share, f"{100 * r['agent_cpu']:.0f} %",
                 f"{r['agent_rss']:.0f} MB", f"{100 * r['environment_cpu']:.0f} %",
+                f"{100 * r['renderers_cpu']:.0f} %",
                 f"{100 * r['total_cpu']:.0f} %", f"{r['load']:.1f}")), flush=True)
             print("    an agent's nodes: " + ", ".join(f"{n} {100 * v:.0f} %"
                                                       for n, v in r["by_node"].items()))
