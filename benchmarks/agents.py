@@ -2,14 +2,16 @@
 
     python benchmarks/agents.py                          # 1, 2, 4 and 8 agents, 30 s each
     python benchmarks/agents.py --agents 4 8 --seconds 60
+    python benchmarks/agents.py --agents 8 --renderers 2
 
 For each count N, a meeting scene with N participants around a round table is generated (the
 main agent at the origin and N − 1 avatars, each facing the table's centre) and launched as
 ``cambio launch meeting scene:=FILE agents:=true viewer:=false`` under pinned conditions:
 decision mode social for every agent, the speaker changing every 3 s (the floor's timeline going
 round the participants), 256×256 eye images with depth and identity rendered at
-``--rate-hz`` (15 Hz) by the one environment process, agents' control at 50 Hz. After
-``--warmup`` s it measures for ``--seconds``:
+``--rate-hz`` (15 Hz) by ``--renderers`` eyes processes (``renderers:=N``, 1 by default; the
+main agent's eyes by the environment), the main agent's control at 50 Hz and the others' at
+25 Hz (``launch/agent.yaml``). After ``--warmup`` s it measures for ``--seconds``:
 
 - each agent's eye rate: left-eye images its perception node received per second (the node's
   own counters, read through ``info`` at the start and the end of the window);
@@ -225,11 +227,16 @@ def main() -> None:
     parser.add_argument("--warmup", type=float, default=10.0)
     parser.add_argument("--rate-hz", type=float, default=15.0,
                         help="the eyes' render rate asked for (Hz)")
+    parser.add_argument("--renderers", type=int, default=1,
+                        help="how many processes render the agents' eyes")
     args = parser.parse_args()
     if min(args.agents) < 1:
         parser.error("--agents: counts of at least 1")
+    if args.renderers < 1:
+        parser.error("--renderers: at least 1")
     print(f"{os.cpu_count()} CPUs; speaker every {TURN_S:g} s; eyes 256×256 with depth and ids "
-          f"asked at {args.rate_hz:g} Hz; {args.seconds:g} s measured after {args.warmup:g} s")
+          f"asked at {args.rate_hz:g} Hz from {args.renderers} renderer(s); {args.seconds:g} s "
+          f"measured after {args.warmup:g} s")
     header = ("agents", "eye Hz min", "eye Hz p50", "changes", "latency p50", "latency p99",
               "missed", "on speaker", "CPU/agent", "RSS/agent", "environment", "renderers",
               "all", "load")

@@ -11,7 +11,8 @@ Subscribes:
   moves (gaze while walking, :mod:`cambio.control.controller`); off, the head keeps the goals
   planned for the body where it was when the target came.
 
-Publishes, every control period (``rate_hz``):
+Publishes, every control period (``rate_hz``; a state that has not changed less often, at
+``joint_state_rate_hz`` and ``gaze_state_rate_hz``, where these are set):
 - ``/head/joint_states`` (JointState, version 2): the five joints' positions (rad) and
   velocities (rad/s) as read from the motor backend, and the eyelids' opening (``eyelid``, 1
   open, 0 shut: always 1 unless ``blinks`` is on).
@@ -123,6 +124,23 @@ def gaze_messages(status: GazeStatus, obj: str = "") -> list[m.GazeState]:
     return [m.GazeState(**base, event=e) for e in status.events or [""]]
 
 
+class Repeats:
+    """When a state published every control period goes out: at once when its key changes
+    (or ``changed``), else repeated at ``rate_hz`` (0: every period)."""
+
+    def __init__(self, rate_hz: float) -> None:
+        self.period_s = 1.0 / rate_hz if rate_hz > 0 else 0.0
+        self._key: object = None
+        self._sent = -math.inf  # when the last one went out (monotonic s)
+
+    def due(self, key: object, now: float, changed: bool = False) -> bool:
+        """Whether the state of ``key`` goes out at ``now`` (s); if so, it counts as sent."""
+        due = changed or key != self._key or now - self._sent >= self.period_s
+        if due:
+            self._key, self._sent = key, now
+        return due
+
+
 class ControlNode(Node):
     """Gaze control over a motor backend (see the module doc)."""
 
@@ -160,6 +178,11 @@ class ControlNode(Node):
               "repeated (Hz; 0: every period); a new phase, request, object or event goes out "
               "at once. An agent of a group (launch/agent.yaml) sends 10 Hz: every other "
               "agent reads it", min=0.0, live=False),
+        Param("joint_state_rate_hz", float, 0.0, "how often an unchanged /head/joint_states "
+              "(the head still: the same positions and lids, no velocity) is repeated (Hz; 0: "
+              "every period); a moving head's go out every period. An agent of a group sends "
+              "5 Hz: the environment, the renderers and its decision read it", min=0.0,
+              live=False),
         *TIMING_PARAMS,
         *HUMAN_PARAMS,
     )
@@ -171,8 +194,8 @@ class ControlNode(Node):
         self._backend: Backend | None = None  # opened by on_start
         self._loop: ControlLoop | None = None
         self.body = BodyTracker(self.params["odometry_extrapolation_s"])
-        self._gaze_key: tuple = ()  # the last gaze state's (phase, request, object) sent
-        self._gaze_sent = -math.inf  # when (monotonic s)
+        self._gaze_repeats = Repeats(self.params["gaze_state_rate_hz"])
+        self._joint_repeats = Repeats(self.params["joint_state_rate_hz"])
         self._held: tuple[list[float], int] | None = None  # a target held for a silent source
         self._target: tuple[list[float], int] | None = None  # the latest valid target, its id
         self._target_object: tuple[list[float] | None, str] = (None, "")  # point, its object
@@ -328,7 +351,10 @@ class ControlNode(Node):
         except Exception as exc:  # a failing period is answered, never a silent loop
             self._tick_failed(exc)
             return
-        if out.reading is not None:
+        now = time.monotonic()
+        if out.reading is not None and self._joint_repeats.due(
+                (tuple(out.reading.position.tolist()), out.eyelid,
+                 not np.any(out.reading.velocity)), now):
             self.publish(topics.JOINT_STATES, m.JointState(
                 header=m.Header(stamp=self._read_at or self.now()), name=list(JOINT_NAMES),
                 position=out.reading.position.tolist(),
@@ -338,21 +364,11 @@ class ControlNode(Node):
         same = target is not None and point is not None and np.allclose(target, point,
                                                                          rtol=0.0, atol=1e-9)
         messages = gaze_messages(out.status, name if same else "")
-        if self._gaze_due(messages):
+        first = messages[0]
+        if self._gaze_repeats.due((first.phase, first.request_id, first.object), now,
+                                  changed=any(msg.event for msg in messages)):
             for msg in messages:
                 self.publish(topics.GAZE_STATE, msg)
-
-    def _gaze_due(self, messages: list[m.GazeState]) -> bool:
-        """Whether this period's gaze states go out (``gaze_state_rate_hz``): always with an
-        event or a change of phase, request or object, else at that rate."""
-        rate, now = self.params["gaze_state_rate_hz"], time.monotonic()
-        first = messages[0]
-        key = (first.phase, first.request_id, first.object)
-        due = (rate <= 0 or key != self._gaze_key or any(msg.event for msg in messages)
-               or now - self._gaze_sent >= 1.0 / rate)
-        if due:
-            self._gaze_key, self._gaze_sent = key, now
-        return due
 
     def _body_at_reading(self) -> BodyState:
         """The body when the joints were read: that time stamps the joint state too."""

@@ -8,9 +8,10 @@ stops the node, naming the problem, and is never written) and writes it whenever
 change (an object learned, a new view of one kept, a view forgotten) and at shutdown when
 anything the file holds changed since (a failed write, the views' last uses). Modes and parameters: docs/decision.md.
 
-Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState), ``/perception/features``
-(Features, latest only) and, once a mode that reads them is entered
-(:attr:`cambio.decision.modes.Mode.FOLLOWS`), from then on: ``/perception/saliency``
+Subscribes ``/env/scene`` (Scene), ``/gaze/state`` (GazeState) and, once a mode that reads
+them is entered (:attr:`cambio.decision.modes.Mode.FOLLOWS`), from then on:
+``/perception/features`` (Features, latest only; every mode that recognizes fixations, all but
+social: perception computes none for no reader), ``/perception/saliency``
 (Saliency, latest only; modes ``saliency`` and ``search``), ``/head/joint_states`` (meeting,
 social),
 ``/body/odometry`` (latest only; meeting, social and tour: where the agent's face is, the body's
@@ -54,7 +55,8 @@ class DecisionNode(Node):
                  Pub(topics.NAVIGATION_GOAL, m.NavigationGoal, when="in tour mode"))
     SUBSCRIBES = (Sub(topics.SCENE, m.Scene, Latest(1), handler="on_scene"),
                   Sub(topics.GAZE_STATE, m.GazeState, handler="on_gaze_state"),
-                  Sub(topics.FEATURES, m.Features, Latest(1), handler="on_features"),
+                  Sub(topics.FEATURES, m.Features, Latest(1),
+                      when="in modes that recognize fixations (all but social)"),
                   Sub(topics.SALIENCY, m.Saliency, Latest(1), when="in modes saliency and search"),
                   Sub(topics.JOINT_STATES, m.JointState, Latest(1),
                       when="in meeting and social modes"),
@@ -159,9 +161,6 @@ class DecisionNode(Node):
     def on_gaze_state(self, msg: m.GazeState) -> None:
         self._emit(self.core.on_gaze_state(msg, self.now()))
 
-    def on_features(self, msg: m.Features) -> None:
-        self._emit(self.core.on_features(msg))
-
     # --- wiring ----------------------------------------------------------------------------
 
     def _wire(self) -> None:
@@ -174,7 +173,9 @@ class DecisionNode(Node):
             topics.BODY_ODOMETRY: (m.BodyOdometry,
                                    lambda msg: core.on_odometry(msg, self.now()), Latest(1)),
             topics.NAVIGATION_STATE: (m.NavigationState, core.on_navigation_state, KeepAll()),
-            topics.SPEAKER: (m.Speaker, core.on_speaker, Latest(1))}
+            topics.SPEAKER: (m.Speaker, core.on_speaker, Latest(1)),
+            topics.FEATURES: (m.Features, lambda msg: self._emit(core.on_features(msg)),
+                              Latest(1))}
         for topic in core.follows():
             if topic not in self._followed:
                 self._followed.add(topic)

@@ -251,9 +251,11 @@ class EnvironmentNode(Node):
                               f"{len(msg.position)} positions; ignored")
             return
         joints = {n: p for n, p in zip(msg.name, msg.position, strict=True) if n in JOINT_NAMES}
+        before = (dict(self.renderer.avatar_joints[agent]), self._avatar_eyelid(agent))
         self.renderer.set_joints(joints, agent)
         self.renderer.set_eyelid(msg.eyelid, agent)
-        self._agents_moved = True
+        if (self.renderer.avatar_joints[agent], self._avatar_eyelid(agent)) != before:
+            self._agents_moved = True
 
     def _avatar_eyelid(self, avatar: str | None) -> float | None:
         """An avatar's lids' opening; None for the agent, whose own lids change nothing its

@@ -37,7 +37,7 @@ Publishes:
   eyes looked off the last fixation's target, ``sight_error_deg``): for the first eye-image
   pair after each fixation whose optical axes pass within ``step_fixation_tol_deg`` of its
   target (not a pair rendered before the eyes arrived), and at ``features_rate_hz`` in
-  between.
+  between; computed only while some node subscribes to one of them.
 
 ``vergence_source`` picks where a target's depth comes from: ``auto`` (the default) is
 ``disparity`` when real cameras report on ``/camera/state`` and no eye depth image has arrived
@@ -167,11 +167,13 @@ class PerceptionNode(Node):
         self.resolver.on_camera_state(msg)
 
     def on_image(self, camera: str, msg: m.Image) -> None:
+        self._describe()
         self._emit(self.resolver.on_image(camera, msg, self.now()))
         if camera in self.params["saliency_cameras"]:
             self._unmapped[camera] = msg
 
     def on_depth(self, camera: str, msg: m.Depth) -> None:
+        self._describe()
         self._emit(self.resolver.on_depth(camera, msg, self.now()))
 
     def on_gaze_state(self, msg: m.GazeState) -> None:
@@ -181,8 +183,14 @@ class PerceptionNode(Node):
         self._emit(self.resolver.on_request(msg, self.now()))
 
     def tick(self) -> None:
+        self._describe()
         self._emit(self.resolver.tick(self.now()))
         self._map_saliency(self.now())
+
+    def _describe(self) -> None:
+        """Fovea and features only for a reader (recognition, a viewer, a recorder)."""
+        self.resolver.describe = (self.has_subscribers(topics.FEATURES)
+                                  or self.has_subscribers(topics.FOVEA))
 
     def _map_saliency(self, now: float) -> None:
         if not self.has_subscribers(topics.SALIENCY):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -13,9 +14,9 @@ from cambio import messages as m
 from cambio.kinematics import HeadDescription, eye_errors
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Registry
-from nodes.control import gaze_messages
+from nodes.control import Repeats, gaze_messages
 from tests.support.control_harness import fixation_direction_error_deg
-from tests.support.graph import free_tcp_endpoint, graph_env, launched
+from tests.support.graph import HandGraph, free_tcp_endpoint, graph_env, launched
 
 pytestmark = pytest.mark.processes
 
@@ -93,6 +94,46 @@ def test_with_idle_gaze_and_blinks_the_head_blinks_and_glances_about_a_fixation(
         still = eye_errors(HEAD, np.array(after[-1].position), target)
         assert max(still.values()) < math.radians(0.2)
     assert "backend closed, torque off" in graph.output()
+
+
+def test_an_unchanged_state_is_repeated_at_its_rate_and_a_change_goes_out_at_once() -> None:
+    every_period, at_4_hz = Repeats(0.0), Repeats(4.0)
+    assert all(every_period.due("still", t / 64) for t in range(10))
+    sent = [t / 64 for t in range(64) if at_4_hz.due("still", t / 64)]
+    assert sent == [0.0, 0.25, 0.5, 0.75]
+    assert at_4_hz.due("moving", 0.85)  # a new key: at once
+    assert at_4_hz.due("still", 0.86)  # and back
+    assert not at_4_hz.due("still", 0.87)
+    assert at_4_hz.due("still", 0.88, changed=True)  # an event goes out whatever the key
+
+
+def test_a_still_head_repeats_its_joint_states_at_joint_state_rate_hz() -> None:
+    """At 50 Hz with ``joint_state_rate_hz`` 2: a moving head's joints every period, a still
+    head's at most twice a second (a slow machine sends fewer, never more)."""
+    graph = HandGraph()
+    try:
+        graph.run("control", "control", "rate_hz:=50", "joint_state_rate_hz:=2")
+        with GraphClient(master=graph.master) as client:
+            client.subscribe(topics.GAZE_STATE, m.GazeState)
+            client.subscribe(topics.JOINT_STATES, m.JointState)
+            client.wait_for_subscribers(topics.GAZE_TARGET, timeout=15)
+            client.wait_for(topics.JOINT_STATES, timeout=10)
+            client.inbox[topics.JOINT_STATES].clear()
+            client.publish(topics.GAZE_TARGET, m.GazeTarget(point=[1.0, 0.6, 0.3], request_id=4))
+            assert final_state(client, 4).phase == "fixated"
+            moving = [j for j in client.inbox[topics.JOINT_STATES] if any(j.velocity)]
+            assert len({tuple(j.position) for j in moving}) >= 5  # the movement sampled
+            client.spin_for(0.5)
+            client.inbox[topics.JOINT_STATES].clear()
+            t0 = time.monotonic()
+            client.spin_for(3.0)
+            still = list(client.inbox[topics.JOINT_STATES])
+            elapsed = time.monotonic() - t0
+            assert 1 <= len(still) <= 2.0 * elapsed + 1
+            assert all(not any(j.velocity) for j in still)
+            assert len({tuple(j.position) for j in still}) == 1
+    finally:
+        graph.close()
 
 
 def test_gaze_messages_publish_one_state_per_event() -> None:

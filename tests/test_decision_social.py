@@ -21,6 +21,7 @@ from cambio.decision.social import (
     named,
 )
 from cambio.kinematics import JOINT_NAMES, HeadDescription, body_pose, eye_axes, tilt_pose
+from cambio.messages import topics
 from cambio.render.scene_message import scene_message
 from tests.test_decision_core import BODY, DT, MEETING, PARTICIPANTS, Sim, requests
 
@@ -254,6 +255,15 @@ def test_an_agent_of_a_group_moves_nobody_and_reads_the_others_gazes() -> None:
     sim.core.on_peer_gaze("bob", m.GazeState(phase="fixated", object="alice"))
     sim.core.on_peer_gaze("zed", m.GazeState(phase="fixated", object="alice"))
     assert set(mode.seen) == {"carol"}
+
+
+def test_the_social_mode_reads_no_features_and_a_recognizing_mode_does() -> None:
+    """Social attention recognizes nobody: its decision node does not subscribe to features,
+    so that perception computes none (a group's agents); meeting mode recognizes faces."""
+    social = agents_sim("bob").core
+    assert social.mode.recognition() is None
+    assert topics.FEATURES not in social.follows()
+    assert topics.FEATURES in Sim("meeting").core.follows()
 
 
 def test_the_listeners_of_a_group_follow_the_speakers_published_gaze() -> None:

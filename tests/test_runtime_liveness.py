@@ -15,7 +15,7 @@ import pytest
 import zmq
 
 from cambio.runtime import GraphClient, Registry
-from cambio.runtime.registry import STALE_S, entry_error, valid_entries
+from cambio.runtime.registry import STALE_S, EntryChecks, entry_error, valid_entries
 from cambio.runtime.transport import EventSubscriber, request
 from tests.support.graph import HandGraph, free_tcp_endpoint
 
@@ -83,6 +83,25 @@ def test_a_bad_table_entry_is_ignored_by_the_reader() -> None:
                                "liar": {**GOOD, "name": "other"}})
     assert list(good) == ["cam"]
     assert set(bad) == {"evil", "liar"}
+
+
+def test_a_node_reading_table_after_table_gets_the_same_verdicts_as_a_fresh_check() -> None:
+    """A node keeps the verdict of an entry unchanged but for its heartbeat age; an entry that
+    changes in any other way, for better or worse, is checked again."""
+    checks = EntryChecks()
+    evil = {**GOOD, "name": "evil", "pub": 3}
+    tables = [
+        {"cam": {**GOOD, "heartbeat_age_s": 0.1}, "evil": evil, 7: [1]},
+        {"cam": {**GOOD, "heartbeat_age_s": 0.6}, "evil": {**evil, "heartbeat_age_s": 0.2}},
+        {"cam": {**GOOD, "pub": "tcp://no port"}, "evil": {**evil, "pub": GOOD["pub"]}},
+        {"cam": {**GOOD, "name": "liar"}},
+        {"cam": GOOD},
+        ["not", "a", "table"],
+        {"cam": GOOD},
+    ]
+    for table in tables:
+        assert checks.split(table) == valid_entries(table)
+    assert list(checks.split({"cam": GOOD})[0]) == ["cam"]
 
 
 def test_a_node_survives_a_bad_entry_in_the_table_and_keeps_talking() -> None:

@@ -507,6 +507,24 @@ def test_features_at_the_rate_once_per_pair():
     assert len(r.tick(T0 + 1.7)) == 2
 
 
+def test_features_are_not_computed_while_nobody_reads_them():
+    """``describe`` off (the node's: no subscriber to fovea or features): no fixation's or
+    rate's features; on again, the next pair on the target is described."""
+    r = Resolver(params(features_rate_hz=2.0))
+    r.describe = False
+    target = np.array([1.0, -0.1, 0.05])
+    r.on_gaze_state(fixated(target, T0 + 1.0, request_id=3), T0 + 1.0)
+    pair = eye_images(joints_fixating(target), T0 + 1.2, 3)
+    assert r.on_image("left", pair["left"], T0 + 1.2) == []
+    assert r.on_image("right", pair["right"], T0 + 1.2) == []
+    assert r.tick(T0 + 5.0) == []
+    r.describe = True
+    later = eye_images(joints_fixating(target), T0 + 5.1, 4)
+    out = r.on_image("left", later["left"], T0 + 5.1)
+    assert [type(x) for x in out] == [m.Fovea, m.Features]
+    assert out[0].header.stamp == T0 + 1.2  # the pair's older eye: the right one, still fit
+
+
 def test_features_wait_for_the_depth_images_of_their_frames_and_use_them():
     """Where the eyes have depth images, the first features after a fixation come once each
     eye's latest image has its depth image (the same stamp), and describe the object at the

@@ -39,6 +39,7 @@ from cambio.decision.modes import MODES, AvatarJoints, Idle, Mode
 from cambio.decision.recognition import Recognizer
 from cambio.kinematics import JOINT_NAMES, HeadDescription
 from cambio.kinematics.body import BodyTracker
+from cambio.messages import topics
 
 STARTUP_S = 1.0
 """The first mode's first request waits this long after :meth:`DecisionCore.start` (s), so
@@ -115,8 +116,9 @@ class DecisionCore:
         return []
 
     def follows(self) -> tuple[str, ...]:
-        """The topics the current mode reads beyond scene, gaze states and features."""
-        return self.mode.FOLLOWS
+        """The topics the current mode reads beyond the scene and gaze states: features in a
+        mode that recognizes fixations."""
+        return self.mode.FOLLOWS + ((topics.FEATURES,) if self.mode.RECOGNIZES else ())
 
     def advertises(self) -> list[tuple[str, type[m.Message]]]:
         """The topics (and types) the current mode publishes on beyond requests, recognitions

@@ -85,6 +85,9 @@ class Mode:
     NAME: ClassVar[str]
     FOLLOWS: ClassVar[tuple[str, ...]] = ()
     """Topics the mode reads beyond the scene, gaze states and features."""
+    RECOGNIZES: ClassVar[bool] = True
+    """Whether the mode may recognize a fixation (:meth:`recognition`): only then does the
+    decision node read the features."""
     RECOGNIZES_EVERY_FIXATION: ClassVar[bool] = False
     """Whether fixations of others' requests are recognized too (the mode makes none)."""
 
@@ -332,6 +335,7 @@ class Social(_Participants):
 
     NAME = "social"
     FOLLOWS = (topics.SPEAKER, topics.JOINT_STATES, topics.BODY_ODOMETRY)
+    RECOGNIZES = False
 
     def __init__(self, core: DecisionCore) -> None:
         super().__init__(core)

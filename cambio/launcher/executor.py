@@ -80,6 +80,7 @@ NODE_ENV_DEFAULTS = {
     "OPENBLAS_NUM_THREADS": "1",
     "OMP_NUM_THREADS": "1",
     "OPENCV_FOR_THREADS_NUM": "1",
+    "LP_NUM_THREADS": "0",
 }
 """Each node's environment unless the launcher's own sets the variable. MALLOC_ARENA_MAX:
 buffers ZeroMQ's I/O thread allocates and the node's thread frees otherwise stay in
@@ -87,7 +88,11 @@ per-thread glibc arenas (RSS that rises with every burst of messages). The threa
 a graph's parallelism is its processes; a node's numpy and OpenCV calls take milliseconds,
 which a pool of worker threads per process does not shorten but costs a third more CPU
 (perception's saliency message: 140–214 ms of CPU per map against 93 single-threaded, in
-about the same wall time; ``benchmarks/saliency.py --threads``, docs/benchmarks.md)."""
+about the same wall time; ``benchmarks/saliency.py --threads``, docs/benchmarks.md).
+LP_NUM_THREADS: Mesa's llvmpipe rasterizes in the calling thread; its worker threads do not
+shorten a 256×256 render, and under load the renderer waits for them to be scheduled (the
+eyes of a meeting of 8 agents: 12.4 Hz single-threaded against 10.8 Hz with two workers,
+``benchmarks/agents.py --agents 8``, docs/agents.md)."""
 
 
 @dataclasses.dataclass

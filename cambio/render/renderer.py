@@ -32,49 +32,73 @@ from cambio.messages.topics import BODY_CAMERA
 from . import mesh as meshes
 from .scene import AvatarSpec, Scene
 
+# Every mesh is drawn instanced: one draw call per mesh per camera, each instance (an object,
+# an avatar's part) with its own clip_T_object, normal matrix and material (:class:`_Item`)
 _VERTEX = """
 #version 330
-uniform mat4 u_mvp;
-uniform mat3 u_normal;
 in vec3 in_pos;
 in vec3 in_normal;
+in mat4 i_mvp;
+in mat3 i_normal;
+in vec3 i_color;
+in float i_id;
+in float i_eye;
+in vec3 i_iris;
+in float i_lid;
+in vec3 i_skin;
 out vec3 v_normal;
 out vec3 v_local;
+flat out vec3 v_color;
+flat out float v_id;
+flat out float v_eye;
+flat out vec3 v_iris;
+flat out float v_lid;
+flat out vec3 v_skin;
 void main() {
-    gl_Position = u_mvp * vec4(in_pos, 1.0);
-    v_normal = u_normal * in_normal;
+    gl_Position = i_mvp * vec4(in_pos, 1.0);
+    v_normal = i_normal * in_normal;
     v_local = in_pos;
+    v_color = i_color;
+    v_id = i_id;
+    v_eye = i_eye;
+    v_iris = i_iris;
+    v_lid = i_lid;
+    v_skin = i_skin;
 }
 """
 
-# u_eye = 1 paints an eyeball: pupil and iris around its local +x axis (the optical axis),
-# and the eyelid (skin) over the part of it above u_lid on its local +z axis (up)
+# an eye (v_eye = 1) paints an eyeball: pupil and iris around its local +x axis (the optical
+# axis), and the eyelid (skin) over the part of it above v_lid on its local +z axis (up)
 _FRAGMENT = """
 #version 330
-uniform vec3 u_color;
-uniform vec3 u_iris;
-uniform int u_eye;
-uniform float u_lid;
-uniform vec3 u_skin;
 uniform vec3 u_light;
 uniform float u_ambient;
-uniform float u_id;
 in vec3 v_normal;
 in vec3 v_local;
+flat in vec3 v_color;
+flat in float v_id;
+flat in float v_eye;
+flat in vec3 v_iris;
+flat in float v_lid;
+flat in vec3 v_skin;
 layout(location = 0) out vec4 f_color;
 layout(location = 1) out float f_id;
 void main() {
-    f_id = u_id;
-    vec3 albedo = u_color;
-    if (u_eye == 1) {
+    f_id = v_id;
+    vec3 albedo = v_color;
+    if (v_eye > 0.5) {
         vec3 d = normalize(v_local);
-        albedo = d.x > 0.975 ? vec3(0.02) : (d.x > 0.87 ? u_iris : vec3(0.96));
-        if (d.z > u_lid) albedo = u_skin;
+        albedo = d.x > 0.975 ? vec3(0.02) : (d.x > 0.87 ? v_iris : vec3(0.96));
+        if (d.z > v_lid) albedo = v_skin;
     }
     float diffuse = max(dot(normalize(v_normal), u_light), 0.0);
     f_color = vec4(albedo * (u_ambient + (1.0 - u_ambient) * diffuse), 1.0);
 }
 """
+_INSTANCE_FORMAT = "16f 9f 3f 1f 1f 3f 1f 3f /i"
+_INSTANCE_ATTRIBUTES = ("i_mvp", "i_normal", "i_color", "i_id", "i_eye", "i_iris", "i_lid",
+                        "i_skin")
+_INSTANCE_FLOATS = 37  # 16 of clip_T_object, then an item's 21 of :attr:`_Item.attributes`
 
 EYE_RADIUS = 0.012
 """Radius (m) of an avatar's eyeball."""
@@ -124,7 +148,8 @@ def shared_context():
 
 @dataclasses.dataclass
 class _Item:
-    """One draw call: a mesh at world_T_object ``model`` with a colour."""
+    """One instance of a mesh: at world_T_object ``model``, with its colour and id (and an
+    eye's iris, lid edge and lid colour)."""
 
     mesh: str
     model: np.ndarray
@@ -137,9 +162,12 @@ class _Item:
 
     def __post_init__(self) -> None:
         # normals transform by the inverse transpose (the shell and eyes are scaled spheres);
-        # GL reads matrices column-major, hence the transposes
+        # GL reads matrices column-major, hence the transpose
         normal = np.linalg.inv(self.model[:3, :3]).T
-        self.normal_bytes = normal.T.astype(np.float32).tobytes()
+        self.attributes = np.concatenate([
+            normal.T.reshape(-1), self.color, [self.id, float(self.eye)], self.iris,
+            [self.lid], self.skin]).astype(np.float32)
+        """The instance's attributes after its clip_T_object (``_INSTANCE_FORMAT``)."""
 
 
 def gl_projection(camera: CameraInfo) -> np.ndarray:
@@ -210,8 +238,6 @@ class Renderer:
         self.avatar_eyelids = {a.name: 1.0 for a in scene.avatars}
         self.ctx = shared_context()
         self.prog = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
-        self._uniforms = {name: self.prog[name] for name in (
-            "u_mvp", "u_normal", "u_color", "u_id", "u_eye", "u_iris", "u_lid", "u_skin")}
         self._parts: dict[str, tuple[tuple, list[_Item]]] = {}  # avatar -> (state, parts)
         self._vaos: dict[str, tuple] = {}
         self._targets: dict[tuple[int, int], tuple] = {}
@@ -375,8 +401,11 @@ class Renderer:
         direction = np.asarray(light.direction, dtype=float)
         self.prog["u_light"].value = tuple(direction / np.linalg.norm(direction))
         self.prog["u_ambient"].value = light.ambient
+        by_mesh: dict[str, list[_Item]] = {}
         for item in self._items(show_self, hide):
-            self._draw(item, view_proj)
+            by_mesh.setdefault(item.mesh, []).append(item)
+        for mesh, items in by_mesh.items():
+            self._draw(mesh, items, view_proj)
         return fbo, depth_tex
 
     @staticmethod
@@ -392,10 +421,9 @@ class Renderer:
 
     def release(self) -> None:
         """Free this renderer's GPU objects (the shared context stays)."""
-        for vao, vbo, ibo in self._vaos.values():
-            vao.release()
-            vbo.release()
-            ibo.release()
+        for objects in self._vaos.values():
+            for obj in objects:
+                obj.release()
         for target in self._targets.values():
             for obj in target:
                 obj.release()
@@ -425,25 +453,28 @@ class Renderer:
             self._parts[av.name] = kept
         return kept[1]
 
-    def _draw(self, item: _Item, view_proj: np.ndarray) -> None:
-        u = self._uniforms
-        u["u_mvp"].write((view_proj @ item.model).T.astype(np.float32).tobytes())
-        u["u_normal"].write(item.normal_bytes)
-        u["u_color"].value = item.color
-        u["u_id"].value = float(item.id)
-        u["u_eye"].value = int(item.eye)
-        if item.eye:  # read by the shader for eyes only
-            u["u_iris"].value = item.iris
-            u["u_lid"].value = item.lid
-            u["u_skin"].value = item.skin
-        self._vaos[item.mesh][0].render()
+    def _draw(self, mesh: str, items: list[_Item], view_proj: np.ndarray) -> None:
+        """One instanced draw of ``mesh``: an instance per item, its clip_T_object computed
+        here in float64."""
+        vao, _, _, instances = self._vaos[mesh]
+        data = np.empty((len(items), _INSTANCE_FLOATS), np.float32)
+        mvp = view_proj @ np.stack([item.model for item in items])
+        data[:, :16] = mvp.transpose(0, 2, 1).reshape(len(items), 16)  # column-major
+        data[:, 16:] = np.stack([item.attributes for item in items])
+        if instances.size < data.nbytes:
+            instances.orphan(data.nbytes)
+        instances.write(data.tobytes())
+        vao.render(instances=len(items))
 
     def _upload(self, key: str, mesh: meshes.Mesh) -> None:
         vbo = self.ctx.buffer(mesh.interleaved().tobytes())
         ibo = self.ctx.buffer(mesh.triangles.astype(np.uint32).tobytes())
-        vao = self.ctx.vertex_array(self.prog, [(vbo, "3f 3f", "in_pos", "in_normal")], ibo,
-                                    index_element_size=4)
-        self._vaos[key] = (vao, vbo, ibo)
+        instances = self.ctx.buffer(reserve=_INSTANCE_FLOATS * 4, dynamic=True)
+        vao = self.ctx.vertex_array(self.prog, [(vbo, "3f 3f", "in_pos", "in_normal"),
+                                                (instances, _INSTANCE_FORMAT,
+                                                 *_INSTANCE_ATTRIBUTES)],
+                                    ibo, index_element_size=4)
+        self._vaos[key] = (vao, vbo, ibo, instances)
 
     def _target(self, width: int, height: int) -> tuple:
         key = (width, height)

@@ -22,7 +22,7 @@ import zmq
 
 from . import security, transport
 from .operations import Heartbeat, Register, Unregister, request, to_wire
-from .registry import valid_entries
+from .registry import EntryChecks
 
 PAUSE_S = 1.0
 """A gap this long between two passes of the loop means the process was not running."""
@@ -62,6 +62,7 @@ class Membership:
         self._heartbeat_s = heartbeat_s
         self._io: MemberSockets | None = None
         self._refused_peers: dict[str, str] = {}
+        self._entry_checks = EntryChecks()
         self._last_event = 0.0  # the registry's latest event
         self._last_spin = 0.0  # the latest loop pass
         self._next_heartbeat = 0.0
@@ -189,7 +190,7 @@ class Membership:
     def _connect_peers(self, table: Any) -> None:
         """Connect to every publisher of the graph table whose entry is usable; an entry that
         is not is refused and logged (once per reason), never fatal."""
-        good, bad = valid_entries(table)
+        good, bad = self._entry_checks.split(table)
         for name, reason in bad.items():
             if self._refused_peers.get(name) != reason:
                 self.log.warning("ignoring the registry entry of %r: %s", name, reason)

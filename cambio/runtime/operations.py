@@ -138,7 +138,7 @@ def _parse(request: object, accepted: dict[str, type[RegistryOperation]]
     cls = accepted.get(name) if isinstance(name, str) else None
     if cls is None:
         raise OperationError(f"unknown op {str(name)[:80]!r} (known: {', '.join(accepted)})")
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     values = {}
     for field in dataclasses.fields(cls):
         if field.name not in request:
@@ -151,6 +151,18 @@ def _parse(request: object, accepted: dict[str, type[RegistryOperation]]
                                  f"{_type_name(hints[field.name])}, got {type(value).__name__}")
         values[field.name] = value
     return cast(Operation, cls(**values))
+
+
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    """The resolved field annotations of an operation type, resolved once: resolving them
+    costs tens of microseconds, and the registry parses every heartbeat of every node."""
+    hints = _HINTS.get(cls)
+    if hints is None:
+        hints = _HINTS[cls] = typing.get_type_hints(cls)
+    return hints
 
 
 def _accepts(hint: Any, value: object) -> bool:

@@ -110,14 +110,53 @@ def valid_entries(table: object) -> tuple[dict[str, dict[str, Any]], dict[str, s
         return {}, {"(table)": f"expected a map, got {type(table).__name__}"}
     good, bad = {}, {}
     for name, entry in table.items():
-        problem = entry_error(entry)
-        if problem is None and entry["name"] != name:
-            problem = f"entry named {entry['name']!r} filed under {str(name)[:80]!r}"
+        problem = _filed_entry_error(name, entry)
         if problem is None:
             good[name] = entry
         else:
             bad[str(name)[:80]] = problem
     return good, bad
+
+
+class EntryChecks:
+    """:func:`valid_entries` for a reader of every table the registry sends (a node: once a
+    second and on every change): an entry the same as in the last table but for its
+    ``heartbeat_age_s`` keeps its verdict without being checked again. Checking a group's
+    table costs a millisecond or more, in every node."""
+
+    def __init__(self) -> None:
+        self._last: dict[Any, tuple[dict[str, Any], str | None]] = {}
+
+    def split(self, table: object) -> tuple[dict[str, dict[str, Any]], dict[str, str]]:
+        """The same as :func:`valid_entries` (``table``)."""
+        if not isinstance(table, dict):
+            self._last = {}
+            return valid_entries(table)
+        good, bad, last = {}, {}, {}
+        for name, entry in table.items():
+            stable = ({k: v for k, v in entry.items() if k != "heartbeat_age_s"}
+                      if isinstance(entry, dict) else None)
+            known = self._last.get(name)
+            if stable is not None and known is not None and known[0] == stable:
+                problem = known[1]
+            else:
+                problem = _filed_entry_error(name, entry)
+            if stable is not None:
+                last[name] = (stable, problem)
+            if problem is None:
+                good[name] = entry
+            else:
+                bad[str(name)[:80]] = problem
+        self._last = last
+        return good, bad
+
+
+def _filed_entry_error(name: object, entry: object) -> str | None:
+    """:func:`entry_error`, and whether the entry is filed under its own name."""
+    problem = entry_error(entry)
+    if problem is None and isinstance(entry, dict) and entry["name"] != name:
+        problem = f"entry named {entry['name']!r} filed under {str(name)[:80]!r}"
+    return problem
 
 
 def _alive(pid: int) -> bool:

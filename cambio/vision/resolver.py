@@ -153,6 +153,9 @@ class Resolver:
         self._fixated_target: np.ndarray | None = None
         self._published_pair: tuple[int, int] = (-1, -1)
         self._last_features = 0.0
+        self.describe = True
+        """Whether fovea and features are computed (a node sets it False while nobody
+        subscribes to them: they cost a few milliseconds a pair)."""
         self._out: list[Output] = []
         self._now = 0.0
 
@@ -240,7 +243,7 @@ class Resolver:
         if isinstance(self.pending, Waiting):
             self._serve_waiting(self.pending)
         rate = self.params["features_rate_hz"]
-        if rate > 0 and now - self._last_features >= 1.0 / rate:
+        if self.describe and rate > 0 and now - self._last_features >= 1.0 / rate:
             self._last_features = now
             self._publish_features()
         self._check_step_timeout()
@@ -478,6 +481,8 @@ class Resolver:
     def _fixation_features(self) -> None:
         """The first features after a fixation: of an eye pair taken after it, on its target,
         with the depth images of the same frames."""
+        if not self.describe:
+            return
         frames = self._eye_frames()
         if self._features_after is not None and frames is not None and all(
                 img.header.stamp >= self._features_after for img, _ in frames.values()) \
