@@ -10,7 +10,7 @@ arguments:
   - {name: policy, default: thesis, description: "eye–neck coordination policy: thesis, thesis_literal or human"}
   - {name: control_rate_hz, default: 25.0, description: "the agent's control rate (Hz): how often its movement is sampled; its eyes are rendered at 15–30 Hz"}
   - {name: mode, default: social, description: "the agent's decision mode"}
-  - {name: nice, default: 15, description: "how much lower than the graph's the agent's nodes' CPU priority is: the renderers of every agent's eyes come first"}
+  - {name: nice, default: 5, description: "how much lower than the graph's the agent's nodes' CPU priority is: the renderers of every agent's eyes come first"}
 
 namespace: $(arg name)
 

@@ -56,7 +56,6 @@ Timing parameters (main-sequence slope, neck duration, thresholds...) are those 
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from typing import Any
 
@@ -81,6 +80,7 @@ from cambio.kinematics.body import MAX_EXTRAPOLATION_S, BodyState, BodyTracker
 from cambio.messages import topics
 from cambio.runtime import KeepAll, Latest, Node, Param, ParamError, Pub, Sub
 from cambio.runtime.registry import HEARTBEAT_S
+from cambio.runtime.repeats import Repeats
 
 _TIMING_DOCS = {
     "saccade_ms_per_deg": "main-sequence slope (ms per degree)",
@@ -122,23 +122,6 @@ def gaze_messages(status: GazeStatus, obj: str = "") -> list[m.GazeState]:
         vergence=float(status.vergence), version=float(status.version),
         tilt=float(status.tilt))
     return [m.GazeState(**base, event=e) for e in status.events or [""]]
-
-
-class Repeats:
-    """When a state published every control period goes out: at once when its key changes
-    (or ``changed``), else repeated at ``rate_hz`` (0: every period)."""
-
-    def __init__(self, rate_hz: float) -> None:
-        self.period_s = 1.0 / rate_hz if rate_hz > 0 else 0.0
-        self._key: object = None
-        self._sent = -math.inf  # when the last one went out (monotonic s)
-
-    def due(self, key: object, now: float, changed: bool = False) -> bool:
-        """Whether the state of ``key`` goes out at ``now`` (s); if so, it counts as sent."""
-        due = changed or key != self._key or now - self._sent >= self.period_s
-        if due:
-            self._key, self._sent = key, now
-        return due
 
 
 class ControlNode(Node):

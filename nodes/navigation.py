@@ -2,7 +2,8 @@
 
 The node owns the simulated body (:class:`cambio.navigation.SimBody`: a planar walker that
 turns about its origin, the neck pivot) and publishes its pose on ``/body/odometry`` every
-period (``rate_hz``), goal or none. Goals (``/navigation/goal``): a world point [x, y] (with
+period (``rate_hz``) while it moves, and at ``still_rate_hz`` while it stands still, goal or
+none. Goals (``/navigation/goal``): a world point [x, y] (with
 a final yaw, or facing the way it walked), an object of the scene to walk up to (stopping
 ``distance`` m from its surface, or ``object_distance``, facing it), or stop. Each goal's
 progress goes out on ``/navigation/state``: planning, moving (the path and the distance left,
@@ -56,6 +57,7 @@ from cambio.navigation import (
     obstacles_in_depth,
 )
 from cambio.runtime import KeepAll, Latest, Node, Param, ParamError, Pub, Sub
+from cambio.runtime.repeats import Repeats
 
 BODY_DEPTH = topics.depth_topic(topics.BODY_CAMERA)
 MAX_STEP_S = 0.05  # a late period is simulated as at most this long (no leaps through walls)
@@ -101,6 +103,9 @@ class NavigationNode(Node):
               "looks (m)", min=0.1, max=100.0, live=False),
         Param("state_rate_hz", float, 5.0, "how often the current state is repeated (Hz)",
               min=0.1, max=100.0, live=False),
+        Param("still_rate_hz", float, 10.0, "how often the odometry of a body standing still "
+              "(the same pose, no velocity) is repeated (Hz; 0: every period); a moving "
+              "body's goes out every period", min=0.0, max=1000.0, live=False),
     )
 
     def __init__(self, name: str, **options: Any) -> None:
@@ -113,6 +118,7 @@ class NavigationNode(Node):
         self.pending: m.NavigationGoal | None = None  # a goal that came before the map
         self._last_tick = time.monotonic()
         self._next_state = 0.0
+        self._odometry_repeats = Repeats(self.params["still_rate_hz"])
         self._depth_error_logged = -1e9
         self._looking = False  # subscribed to the body camera (from the first goal on)
 
@@ -261,8 +267,10 @@ class NavigationNode(Node):
                 self.publish(topics.NAVIGATION_STATE, self.nav.current(s))
 
     def _publish_odometry(self, s: BodyState) -> None:
-        self.publish(topics.BODY_ODOMETRY, m.BodyOdometry(x=s.x, y=s.y, yaw=s.yaw, vx=s.vx,
-                                                          vy=s.vy, yaw_rate=s.yaw_rate))
+        if self._odometry_repeats.due((s.x, s.y, s.yaw, s.vx, s.vy, s.yaw_rate),
+                                      time.monotonic()):
+            self.publish(topics.BODY_ODOMETRY, m.BodyOdometry(
+                x=s.x, y=s.y, yaw=s.yaw, vx=s.vx, vy=s.vy, yaw_rate=s.yaw_rate))
 
     def _publish(self, states: list[m.NavigationState]) -> None:
         for st in states:

@@ -12,6 +12,7 @@ import os
 import signal
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -132,12 +133,16 @@ def test_the_agents_nodes_run_below_the_renderers_priority(graph) -> None:
     with GraphClient(master=graph.master) as c:
         nodes = c.graph_nodes()
 
-    def nice(node: str) -> int:
-        return int(open(f"/proc/{nodes[node]['pid']}/stat").read().rsplit(")", 1)[1].split()[16])
+    def scheduling(node: str) -> tuple[int, int]:
+        """(nice, policy) of the node's process (/proc/PID/stat fields 19 and 41)."""
+        stat = Path(f"/proc/{nodes[node]['pid']}/stat").read_text()
+        fields = stat.rsplit(")", 1)[1].split()
+        return int(fields[16]), int(fields[38])
 
-    assert nice("environment") == 0
-    assert {nice(f"{a}/{n}") for a in AGENTS[1:] for n in ("perception", "decision",
-                                                           "control")} == {5}
+    assert scheduling("environment") == (0, os.SCHED_OTHER)
+    assert {scheduling(f"{a}/{n}") for a in AGENTS[1:] for n in ("perception", "decision",
+                                                                 "control")} == {
+        (5, os.SCHED_BATCH)}
 
 
 def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:

@@ -14,7 +14,8 @@ from cambio import messages as m
 from cambio.kinematics import HeadDescription, eye_errors
 from cambio.messages import topics
 from cambio.runtime import GraphClient, Registry
-from nodes.control import Repeats, gaze_messages
+from cambio.runtime.repeats import Repeats
+from nodes.control import gaze_messages
 from tests.support.control_harness import fixation_direction_error_deg
 from tests.support.graph import HandGraph, free_tcp_endpoint, graph_env, launched
 
