@@ -240,6 +240,8 @@ class EnvironmentNode(Node):
             self._dirty = True
             if avatar is not None:
                 self._changed()
+            elif self.params["agents"]:  # the agent is an avatar of /env/scene for the others
+                self._agents_moved = True
             if time.monotonic() - self._last_eyes >= 0.9 / self.params["max_rate_hz"]:
                 self.render_eyes()
 
@@ -269,6 +271,7 @@ class EnvironmentNode(Node):
         if not self.body.take(msg, time.time(), self.log) or self.body.latest == before:
             return
         self._dirty = True
+        self._agents_moved = self.params["agents"] or self._agents_moved
         if time.monotonic() - self._last_eyes >= 0.9 / self.params["max_rate_hz"]:
             self.render_eyes()
 
