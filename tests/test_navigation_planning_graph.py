@@ -21,7 +21,7 @@ from cambio.render.scene import parse_scene
 from cambio.render.scene_message import scene_message
 from cambio.runtime import GraphClient, KeepAll
 from cambio.runtime.waits import wait_until_navigation_ready
-from tests.support.graph import REPO_ROOT, launched
+from tests.support.graph import REPO_ROOT, HandGraph, launched
 from tests.support.walking import box_distance
 
 pytestmark = pytest.mark.processes
@@ -198,3 +198,30 @@ def check_track(samples: np.ndarray, changed: float) -> None:
     assert np.min(box_distance(xy, (0.0, 3.0), (HALF - 2, 0.05))) >= RADIUS
     after = xy[t >= changed]
     assert np.min(box_distance(after, (HALF - 1, 3.0), (1.0, 0.05))) >= RADIUS
+
+
+def test_a_still_body_repeats_its_odometry_at_still_rate_hz_and_a_walking_one_every_period():
+    """At 100 Hz with ``still_rate_hz`` 4: standing, at most four poses a second (a slow
+    machine sends fewer, never more); walking, a new pose every period."""
+    graph = HandGraph()
+    try:
+        graph.run("navigation", "navigation", "rate_hz:=100", "still_rate_hz:=4")
+        with GraphClient(master=graph.master) as client:
+            watch = Watch(client)
+            client.publish(topics.SCENE, scene([FLOOR], 1))
+            wait_until_navigation_ready(client, 30)
+            watch.until(lambda: len(watch.odometry) >= 2, 10)
+            watch.odometry.clear()
+            t0 = time.monotonic()
+            client.spin_for(2.0)
+            standing, elapsed = list(watch.odometry), time.monotonic() - t0
+            assert 1 <= len(standing) <= 4.0 * elapsed + 1
+            assert {o[1:] for o in standing} == {(0.0, 0.0, 0.0, 0.0)}
+            watch.send(1, [2.0, 0.0])
+            watch.until(lambda: watch.final(1) is not None, 20)
+            assert watch.final(1).phase == "arrived"
+            walking = [o for o in watch.odometry if o[3] > 0.0]
+            stamps = np.array([o[0] for o in walking])
+            assert len(walking) >= 20 and np.median(np.diff(stamps)) < 0.1  # every period
+    finally:
+        graph.close()
