@@ -68,12 +68,14 @@ def test_the_viewer_draws_where_each_agent_looks_and_shows_the_one_selected(grap
         page = open_viewer(browser, url)
         listeners = sorted(set(AGENTS) - {"carol"})
         deadline = time.monotonic() + 60
+        seen_scenes: collections.deque[m.Scene] = collections.deque(maxlen=8)
         while True:  # the lines of the newest marks, once every listener's ends on carol
             lines = page.evaluate("""() => [...document.querySelectorAll('svg.sight g')].map(g => {
                 const l = g.querySelector('line');
                 return [g.dataset.agent, ...['x1', 'y1', 'x2', 'y2'].map(a => +l.getAttribute(a))];
             })""")
             scene = c.wait_for(topics.SCENE, timeout=10, msg_type=m.Scene)
+            seen_scenes.append(scene)
             byname = {av.name: av for av in avatars(scene)}
             face = overview_pixel(overview.camera, byname["carol"].face_point(
                 byname["carol"].joints))
@@ -84,9 +86,15 @@ def test_the_viewer_draws_where_each_agent_looks_and_shows_the_one_selected(grap
             assert time.monotonic() < deadline, f"lines {lines}; carol's face at {face}"
             page.wait_for_timeout(200)
         starts = {name: np.array([x1, y1]) for name, x1, y1, _, _ in lines}
-        for name in listeners:  # each line starts at that agent's face
-            own = overview_pixel(overview.camera, byname[name].face_point(byname[name].joints))
-            assert np.linalg.norm(starts[name] - own) < 8.0, name
+        # each line starts at that agent's face in one of the last scenes: an agent whose eyes
+        # fixate already may still be turning its head, and the page draws from the scene it
+        # has, perhaps one before the newest
+        seen_scenes.extend(c.inbox[c.topic(topics.SCENE)])  # and those since
+        for name in listeners:
+            faces = [overview_pixel(overview.camera, av.face_point(av.joints))
+                     for sc in seen_scenes for av in avatars(sc) if av.name == name]
+            off_face = min(float(np.linalg.norm(starts[name] - f)) for f in faces)
+            assert off_face < 8.0, (name, starts[name], faces)
         # judged as a user sees it: the lines are drawn, yellow, over the overview
         shot = page.locator("#view-overview .frame").screenshot(
             path=str(ARTIFACTS / "agents-overview.png"), timeout=120_000)
