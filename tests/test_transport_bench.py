@@ -68,8 +68,9 @@ def test_peers_not_installed_are_named_with_the_install_command_and_the_rest_run
     # dora-rs-cli (the `dora` command) is named too where it is not on PATH nor in the venv
     assert re.search(r"^dora: not measured, not installed: dora-rs(, dora-rs-cli \(the `dora` "
                      rf"command\))?; {re.escape(install)}$", out.stderr, re.MULTILINE), out.stderr
-    # raw pyzmq and cambio were measured all the same, for both payloads
-    assert re.search(r"^64 B\s+\d+ µs / ", out.stdout, re.MULTILINE), out.stdout
+    # raw pyzmq and cambio were measured all the same, for both payloads (in whatever unit a
+    # slow moment of the machine needs: 5.7 ms in one fresh-clone run)
+    assert re.search(r"^64 B\s+\d+(\.\d+)? (µs|ms|s) / ", out.stdout, re.MULTILINE), out.stdout
     assert re.search(r"^stereo frame \(917,504 B\)\s+\d", out.stdout, re.MULTILINE), out.stdout
     assert "no peer measured" in out.stdout
 
