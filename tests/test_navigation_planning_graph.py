@@ -119,9 +119,10 @@ class Watch:
 def check_flowing(gaps: np.ndarray, seconds: float) -> None:
     """The odometry kept flowing over a plan ``seconds`` long: a plan that held up the period
     would leave an interval as long as itself, at least :data:`PLAN_S`; none here reaches
-    half of that. (On a quiet machine the longest is tens of ms, well within the body
-    tracker's :data:`MAX_GAP_S`; a loaded one delays any process's period by its own
-    scheduling, plan or none: benchmarks/navigation.py measures the gaps.)"""
+    half of that. (On a quiet machine the longest is tens of ms while the body walks, and the
+    0.1 s of ``still_rate_hz`` while it stands planning, both within the body tracker's
+    :data:`MAX_GAP_S`; a loaded one delays any process's period by its own scheduling, plan
+    or none: benchmarks/navigation.py measures the periods' gaps.)"""
     assert seconds >= PLAN_S, f"the plan took {seconds:.3f} s, less than the {PLAN_S} s the " \
                               "node under test holds each plan"
     assert len(gaps) > 0, f"no odometry at all around a plan of {seconds:.3f} s"
