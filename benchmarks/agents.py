@@ -13,7 +13,8 @@ round the participants), 256×256 eye images with depth and identity rendered at
 main agent's eyes by the environment), the main agent's control at 50 Hz and the others' at
 25 Hz (``launch/agent.yaml``). After ``--warmup`` s it measures for ``--seconds``:
 
-- each agent's eye rate: left-eye images its perception node received per second (the node's
+- each agent's eye rate: left-eye images its perception node handled per second (delivered
+  to its handler: a frame that a newer one replaced in its queue does not count; the node's
   own counters, read through ``info`` at the start and the end of the window);
 - the speaker-to-listeners fixation latency: from each new speaker on ``/meeting/speaker`` to
   the moment every other agent's latest gaze state is fixated on him (``object`` names him);
@@ -177,24 +178,24 @@ def measure(count: int, args: argparse.Namespace, work: Path) -> dict:
             eye_topic = {a: topics.agent_topic("" if a == "agent" else a,
                                                topics.image_topic("left")) for a in names}
 
-            def received() -> dict[str, int]:
+            def delivered() -> dict[str, int]:
                 out = {}
                 for a, node in perception.items():
                     stats = c.node_request(node, Info(), timeout_s=5.0).get("stats", {})
-                    out[a] = stats.get(eye_topic[a], {}).get("received", 0)
+                    out[a] = stats.get(eye_topic[a], {}).get("delivered", 0)
                 return out
 
             watch.latencies.clear()
             watch.missed = 0
             watch.samples.clear()
-            t0, before = time.monotonic(), received()
+            t0, before = time.monotonic(), delivered()
             cpu0 = {n: cpu_s(p) for n, p in pids.items()}
             end = t0 + args.seconds
             while time.monotonic() < end:
                 c.spin_for(0.05)
                 watch.sample()
             elapsed = time.monotonic() - t0
-            after = received()
+            after = delivered()
             cpu = {n: (cpu_s(p) - cpu0[n]) / elapsed for n, p in pids.items()}
             rss = {n: rss_mb(p) for n, p in pids.items()}
     rates = [(after[a] - before[a]) / elapsed for a in names]

@@ -11,6 +11,8 @@ arguments:
   - {name: control_rate_hz, default: 25.0, description: "the agent's control rate (Hz): how often its movement is sampled; its eyes are rendered at 15–30 Hz"}
   - {name: mode, default: social, description: "the agent's decision mode"}
   - {name: nice, default: 5, description: "how much lower than the graph's the agent's nodes' CPU priority is: the renderers of every agent's eyes come first"}
+  - {name: perception_batch_s, default: 0.03, description: "the agent's perception handles its eyes' frames and the rest at most this often (s): under half a frame's period, fewer wake-ups"}
+  - {name: decision_batch_s, default: 0.1, description: "the agent's decision handles what arrived (every agent's gaze) at most this often (s): one tick of its 10 Hz"}
 
 namespace: $(arg name)
 
@@ -18,6 +20,7 @@ nodes:
   - name: perception
     type: perception
     nice: $(arg nice)
+    batch_s: $(arg perception_batch_s)
     respawn: {delay_s: 0.5, max_retries: 5}
     parameters: {features_rate_hz: 0.0}
     remap: {/env/scene: //env/scene, /env/overview/image: //env/overview/image,
@@ -26,6 +29,7 @@ nodes:
   - name: decision
     type: decision
     nice: $(arg nice)
+    batch_s: $(arg decision_batch_s)
     respawn: {delay_s: 1.0, max_retries: 5}
     parameters: {mode: $(arg mode), agent_name: $(arg name), agents: true, head: $(arg head),
                  recognize: false, rate_hz: 10.0}

@@ -145,6 +145,18 @@ def test_the_agents_nodes_run_below_the_renderers_priority(graph) -> None:
         (5, os.SCHED_BATCH)}
 
 
+def test_the_agents_perception_and_decision_batch_what_they_receive(graph) -> None:
+    """launch/agent.yaml's batch_s reaches each agent's node; the main agent's answer at once."""
+    with GraphClient(master=graph.master) as c:
+        batch = {n: c.node_request(n, Info())["batch_s"]
+                 for n in ("perception", "decision", "control",
+                           *(f"{a}/{k}" for a in AGENTS[1:]
+                             for k in ("perception", "decision", "control")))}
+    assert batch == {"perception": 0.0, "decision": 0.0, "control": 0.0,
+                     **{f"{a}/{k}": v for a in AGENTS[1:]
+                        for k, v in (("perception", 0.03), ("decision", 0.1), ("control", 0.0))}}
+
+
 def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:
     done = cambio_speak(graph, "carol")
     assert done.returncode == 0, done.stdout + done.stderr

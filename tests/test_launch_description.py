@@ -344,6 +344,25 @@ def test_a_nodes_nice_reaches_its_command_line_and_a_bad_one_is_named(tmp_path: 
         assert key == "nodes[0].nice" and "expected an integer from 0 to 19" in message
 
 
+def test_a_nodes_batch_s_reaches_its_command_line_and_a_bad_one_is_named(tmp_path: Path) -> None:
+    from cambio.launcher.executor import node_command
+
+    path = write(tmp_path, "main.yaml", """\
+        nodes:
+          - {name: batched, type: demo_counter, batch_s: 0.05}
+          - {name: plain, type: demo_counter}
+        """)
+    batched, plain = load_launch(path).nodes
+    assert (batched.batch_s, plain.batch_s) == (0.05, 0.0)
+    assert node_command(batched)[-2:] == ["--batch-s", "0.05"]
+    assert "--batch-s" not in node_command(plain)
+    for bad in ("-0.1", "1.5", "soon", "true"):
+        bad_path = write(tmp_path, "bad.yaml", f"nodes: [{{name: x, type: demo_counter, "
+                                               f"batch_s: {bad}}}]\n")
+        [(_, key, message)] = problems(bad_path)
+        assert key == "nodes[0].batch_s" and "expected seconds from 0 to 1" in message
+
+
 def test_a_graph_wide_remap_leaves_the_namespace() -> None:
     from cambio.runtime.wiring import resolve_topic
 

@@ -18,6 +18,7 @@ A launch file (``launch/demo.yaml`` is an example; the format is documented in
         namespace: left           # optional: nests under the file's namespace
         host: head                # optional: the machine it runs on (cambio launch --host)
         nice: 5                   # optional: its CPU priority that much below the graph's
+        batch_s: 0.05             # optional: it handles what arrived at most this often (s)
     include:
       - {file: other.yaml, arguments: {x: "1"}, namespace: robot2, host: workstation}
       - {file: agent.yaml, for_each: {name: $(avatars scene)}, unless: $(arg alone)}
@@ -61,7 +62,7 @@ import yaml
 
 from cambio.configuration import Checker, ConfigurationError, Problem, describe, suggest
 from cambio.nodes import resolve_node_class
-from cambio.runtime.node import Node
+from cambio.runtime.node import MAX_BATCH_S, Node
 from cambio.runtime.params import ParamError, resolve_params
 from cambio.yamlfile import Loader, load_text, yaml_error_line
 
@@ -76,7 +77,7 @@ gives, less one (a list)."""
 
 FILE_KEYS = ("arguments", "namespace", "nodes", "include")
 NODE_KEYS = ("name", "type", "parameters", "respawn", "required", "on_config_error", "remap",
-             "namespace", "host", "if", "if_set", "unless", "nice")
+             "namespace", "host", "if", "if_set", "unless", "nice", "batch_s")
 ON_CONFIG_ERROR = ("shutdown", "continue")
 """What the graph does when a node exits with status 2 (its configuration is wrong): shut down,
 or carry on without it."""
@@ -130,6 +131,8 @@ class NodeDescription:
     host: str = ""
     nice: int = 0
     """How much lower than the graph's the node's CPU priority is (0 to :data:`MAX_NICE`)."""
+    batch_s: float = 0.0
+    """How long the node lets messages gather before it handles them (s; :attr:`Node.batch_s`)."""
 
     @property
     def full_name(self) -> str:
@@ -147,6 +150,8 @@ class NodeDescription:
         out["on_config_error"] = self.on_config_error
         if self.nice:
             out["nice"] = self.nice
+        if self.batch_s:
+            out["batch_s"] = self.batch_s
         if self.remap:
             out["remap"] = dict(self.remap)
         if self.host:
@@ -427,13 +432,18 @@ class _Loader:
             self.report(file, f"{key}.nice", f"expected an integer from 0 to {MAX_NICE} (how "
                         f"much lower the node's CPU priority is), got {nice!r}")
             return None
+        batch_s = _scalar(entry.get("batch_s", 0.0))
+        if not _is_number(batch_s) or not 0.0 <= batch_s <= MAX_BATCH_S:
+            self.report(file, f"{key}.batch_s", f"expected seconds from 0 to {MAX_BATCH_S:g} "
+                        f"(how long the node lets messages gather), got {batch_s!r}")
+            return None
         if (name is None or params is None or remap is None or not isinstance(required, bool)
                 or on_config_error not in ON_CONFIG_ERROR):
             return None
         return NodeDescription(name, node_type, _join(namespace, own_ns), params, respawn,
                                required, remap, origin=f"{file} {key}",
                                on_config_error=on_config_error, host=own_host or host,
-                               nice=nice)
+                               nice=nice, batch_s=float(batch_s))
 
     def parameters(self, file: str, key: str, node_type: Any, raw: Any) -> dict[str, Any] | None:
         if not isinstance(node_type, str) or not node_type:

@@ -62,8 +62,9 @@ def node_command(node: NodeDescription) -> list[str]:
     """The command line that runs ``node`` (``python -m cambio run ...``)."""
     return [sys.executable, "-m", "cambio", "run", "--type", node.type, "--name", node.name,
             "--namespace", node.namespace, "--params", json.dumps(dict(node.parameters)),
-            "--remap", json.dumps(dict(node.remap)), *(["--nice", str(node.nice)] if node.nice
-                                                       else [])]
+            "--remap", json.dumps(dict(node.remap)),
+            *(["--nice", str(node.nice)] if node.nice else []),
+            *(["--batch-s", repr(node.batch_s)] if node.batch_s else [])]
 
 
 def start_registry(endpoint: str) -> Any:

@@ -57,6 +57,8 @@ def add_node_arguments(parser: argparse.ArgumentParser, type_required: bool = Tr
     parser.add_argument("--log-level", default="INFO")
     parser.add_argument("--nice", type=int, default=0, choices=range(20), metavar="0..19",
                         help="run the node at a CPU priority this much below the graph's")
+    parser.add_argument("--batch-s", type=float, default=0.0, metavar="S",
+                        help="handle what arrives at most every S seconds (0: at once)")
     parser.add_argument("assignments", nargs="*", metavar="name:=value",
                         help="parameter overrides (highest priority)")
 
@@ -104,7 +106,7 @@ def run_node(args: argparse.Namespace) -> int:
         params = {**_json_map(args.params, "--params"), **parse_assignments(args.assignments)}
         node = cls(args.name, params=params, namespace=args.namespace,
                    remap=_json_map(args.remap, "--remap"), master=args.master,
-                   node_type=args.type)
+                   node_type=args.type, batch_s=args.batch_s)
     except ConfigurationError as exc:
         reason = f"cannot start node {args.name}: {exc}"
         log.error("%s", reason)

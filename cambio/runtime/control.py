@@ -40,7 +40,7 @@ def perform(node: Node, op: ControlOperation) -> dict[str, Any]:
             return set_param(node, declared[name], value)
         case Info():
             return {"name": node.name, "type": node.node_type, "pid": os.getpid(),
-                    "publishes": node.advertised(), "subscribes": list(node.stats()),
+                    "batch_s": node.batch_s, "publishes": node.advertised(), "subscribes": list(node.stats()),
                     "stats": node.stats(), "callback_errors": dict(node.callback_errors),
                     **node.info()}
 

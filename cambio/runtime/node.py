@@ -51,6 +51,8 @@ from .wiring import (
 )
 
 MAX_POLL_S = 0.1
+MAX_BATCH_S = 1.0
+"""The longest a node may let messages gather before it handles them (:attr:`Node.batch_s`)."""
 
 LOG_QUEUE = 200
 """Log records waiting for the node's loop to publish them; past that the oldest are dropped
@@ -137,7 +139,10 @@ class Node:
 
     def __init__(self, name: str, *, params: Mapping[str, Any] | None = None,
                  namespace: str = "", remap: Mapping[str, str] | None = None,
-                 master: str | None = None, node_type: str = ""):
+                 master: str | None = None, node_type: str = "", batch_s: float = 0.0):
+        if not 0.0 <= batch_s <= MAX_BATCH_S:
+            raise ConfigurationError(f"batch_s: expected seconds from 0 to {MAX_BATCH_S:g}, "
+                                     f"got {batch_s!r}")
         self.namespace = normal_namespace(namespace)
         self.name = f"{self.namespace.lstrip('/')}/{name}" if self.namespace else name
         self.node_type = node_type or self.TYPE or type(self).__name__
@@ -147,6 +152,13 @@ class Node:
         self.log = logging.getLogger(self.name)
         self._log_records = _LogTopicHandler()
         self.exit_code = 0
+        self.batch_s = batch_s
+        """Handle what arrives at most every ``batch_s`` seconds (0: at once). Each pass of
+        the loop takes everything that came meanwhile, so a node fed many small messages
+        that need no answer within that time (a decision ticking at 10 Hz, reading every
+        agent's gaze) wakes up a few times a second instead of once a message. Timers still
+        fire when due; control requests wait up to ``batch_s``."""
+        self._pass_at = -math.inf  # when the loop last looked at its sockets (monotonic s)
         self._ctx = zmq.Context()
         self._sockets: _Sockets | None = None  # opened by start()
         self._membership = Membership(self._ctx, self.master, self.name, self.log, self._entry,
@@ -367,12 +379,15 @@ class Node:
         security.term(self._ctx)
 
     def spin_once(self, timeout_s: float = MAX_POLL_S) -> None:
-        """Wait up to ``timeout_s`` for events, then handle everything that is ready."""
+        """Wait up to ``timeout_s`` for events, then handle everything that is ready (with
+        :attr:`batch_s`, not before ``batch_s`` after the previous pass looked)."""
+        self._hold_batch()
         timeout_s = self._dispatcher.wait_s(timeout_s, time.monotonic())
         io = self._io
         # rounded up to the poller's whole milliseconds: a timer fires up to 1 ms late rather
         # than the loop spinning through the last fraction of a millisecond before each one
         ready = dict(io.poller.poll(math.ceil(timeout_s * 1000)))
+        self._pass_at = time.monotonic()
         if not self._membership.serve(ready, rejoin=self._started):
             self.request_shutdown(1)
         if io.control.socket in ready:
@@ -386,6 +401,15 @@ class Node:
         self._publish_logs()
 
     # ------------------------------------------------------------------ internals
+    def _hold_batch(self) -> None:
+        """Sleep out the rest of the batch window, or until the next timer is due, letting
+        messages gather in the sockets; no hold while messages wait in the queues."""
+        if self.batch_s > 0.0:
+            now = time.monotonic()
+            rest = self._dispatcher.wait_s(self._pass_at + self.batch_s - now, now)
+            if rest > 0.0:
+                time.sleep(rest)
+
     def _subscribe(self, topic: str, msg_type: type[Message] | None,
                    callback: Callable[[Any], None], queue: QueuePolicy,
                    raw: bool) -> Subscription:
