@@ -54,7 +54,12 @@ include:
                 right: $(arg right_camera), head: $(arg head), latency_s: $(arg camera_latency_s)}
   - file: perception.yaml
     host: workstation
+    unless: $(arg agents)
     arguments: {vergence_source: $(arg vergence_source)}
+  - file: perception.yaml  # an agent of a group sees the others through its own eyes
+    host: workstation
+    if: $(arg agents)
+    arguments: {vergence_source: $(arg vergence_source), object_cameras: [left, right]}
   - file: control.yaml
     host: head
     arguments:

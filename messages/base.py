@@ -218,7 +218,44 @@ def _optional_inner(hint: Any) -> Any:
     return hint
 
 
+_MISSING = object()
+
+
 def _build(cls: type, data: Any, ctx: DecodeContext, path: str) -> Any:
+    """An instance of ``cls`` from its fields' plain data. A scalar of a type its check
+    returns unchanged is taken as it is; any other value goes through its field's check.
+    Whatever is wrong (not a mapping, a field missing or unknown) is found by
+    :func:`_build_checked`, which names it."""
+    builder = _BUILDERS.get(cls)
+    if builder is None:
+        builder = _BUILDERS[cls] = _builder(cls)
+    fields, required = builder
+    if type(data) is not dict:
+        return _build_checked(cls, data, ctx, path)
+    kwargs = {}
+    get = data.get
+    for name, check, as_is in fields:
+        v = get(name, _MISSING)
+        if v is _MISSING:
+            continue
+        kwargs[name] = v if type(v) in as_is else check(v, ctx, f"{path}.{name}" if path else name)
+    if len(kwargs) != len(data) or not required <= kwargs.keys():
+        return _build_checked(cls, data, ctx, path)
+    return cls(**kwargs)
+
+
+_Builder = tuple[tuple[tuple[str, "Checker", frozenset[type]], ...], frozenset[str]]
+_BUILDERS: dict[type, _Builder] = {}
+
+
+def _builder(cls: type) -> _Builder:
+    """Per field: its name, its check and the types taken as they are; the required names."""
+    fields = plan(cls)
+    return (tuple((f.name, f.check, _AS_IS.get(f.check, frozenset())) for f in fields),
+            frozenset(f.name for f in fields if f.required))
+
+
+def _build_checked(cls: type, data: Any, ctx: DecodeContext, path: str) -> Any:
     if not isinstance(data, dict):
         raise FieldTypeError(f"expected a mapping for {cls.__name__}, got {type(data).__name__}",
                              topic=ctx.topic, field=path or cls.__name__)
@@ -246,27 +283,34 @@ def _compile(hint: Any, spec: ArraySpec | None = None) -> Checker:
     origin = get_origin(hint)
     if origin in (Union, types.UnionType):
         inner = _compile(_optional_inner(hint), spec)
-        return lambda v, ctx, path: None if v is None else inner(v, ctx, path)
+
+        def check_optional(v: Any, ctx: DecodeContext, path: str) -> Any:
+            return None if v is None else inner(v, ctx, path)
+        _AS_IS[check_optional] = _AS_IS.get(inner, frozenset()) | {type(None)}
+        return check_optional
     if hint is np.ndarray:
         return _array_checker(spec)
     if origin is list:
         item = _compile(get_args(hint)[0])
-
-        taken_as_is = _TAKEN_AS_IS.get(item)
+        items_as_is = _AS_IS.get(item)
 
         def check_list(v: Any, ctx: DecodeContext, path: str) -> list:
             if not isinstance(v, list | tuple):
                 raise _wrong("a list", v, ctx.topic, path)
-            if taken_as_is is not None and all(type(x) in taken_as_is for x in v):
+            if items_as_is is not None and items_as_is.issuperset(map(type, v)):
                 return list(v)  # what the item checks would return, without their paths
             return [item(x, ctx, f"{path}[{i}]") for i, x in enumerate(v)]
         return check_list
     if origin is dict:
         item = _compile(get_args(hint)[1])
+        values_as_is = _AS_IS.get(item)
 
         def check_dict(v: Any, ctx: DecodeContext, path: str) -> dict:
             if not isinstance(v, dict):
                 raise _wrong("a mapping", v, ctx.topic, path)
+            if (values_as_is is not None and _STR_ONLY.issuperset(map(type, v))
+                    and values_as_is.issuperset(map(type, v.values()))):
+                return dict(v)
             if not all(isinstance(k, str) for k in v):
                 raise _wrong("string keys", next(k for k in v if not isinstance(k, str)),
                              ctx.topic, path)
@@ -311,10 +355,12 @@ _SCALAR_KINDS: dict[Any, tuple[str, tuple[type, ...], Callable[[Any], Any]]] = {
 }
 _SCALARS: dict[Any, Checker] = {
     int: _check_int, **{hint: _scalar(*kind) for hint, kind in _SCALAR_KINDS.items()}}
-_TAKEN_AS_IS: dict[Checker, tuple[type, ...]] = {
-    _SCALARS[hint]: kind[1] for hint, kind in _SCALAR_KINDS.items()}
-"""The scalar checkers that return a value of these exact types unchanged: a list of them
-is taken as it is (long lists of floats, such as a pose, are common)."""
+_AS_IS: dict[Checker, frozenset[type]] = {
+    _SCALARS[hint]: frozenset(kind[1]) for hint, kind in _SCALAR_KINDS.items()}
+"""Each checker that returns a value of these exact types unchanged (the scalars', and the
+optional scalars' with None): a field, list item or dict value of such a type is taken as it
+is (long lists of floats, such as a pose, are common)."""
+_STR_ONLY = frozenset({str})
 
 
 def _array_checker(spec: ArraySpec | None) -> Checker:

@@ -3,7 +3,9 @@ interface change."""
 
 EYES = ("left", "right")
 """The head's two eyes, each with its camera (left first, as in every per-eye pair)."""
-CAMERAS = (*EYES, "overview")
+OVERVIEW = "overview"
+"""The environment's fixed camera that sees the whole scene (the viewer's main picture)."""
+CAMERAS = (*EYES, OVERVIEW)
 """The environment's colour cameras: the eyes' and the fixed overview camera."""
 BODY_CAMERA = "body"
 """The environment's depth-only camera on the agent's body (level, along the body's +x): its

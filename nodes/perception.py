@@ -4,7 +4,9 @@ Subscribes:
 - ``/attention/request`` (AttentionRequest, keep all): where to look — a pixel of a named
   camera, a world point (m) or a scene object's name.
 - ``/env/{left,right,overview}/image`` and ``/depth`` (Image, Depth; latest only): the eyes'
-  and the overview camera's frames, with intrinsics and world pose.
+  and the overview camera's frames, with intrinsics and world pose. The overview's only while
+  ``object_cameras`` names it, or for ``overview_hold_s`` after a request on one of its pixels
+  (such a request waits for its first frame): nobody renders an overview nobody uses.
 - ``/env/scene`` (Scene, latest only): the objects' names, ids, centres and sizes, and the
   world revision.
 - ``/gaze/state`` (GazeState, keep all): control's progress; a ``motion_done`` event (or a
@@ -92,11 +94,13 @@ from typing import Any
 from cambio import messages as m
 from cambio.messages import topics
 from cambio.runtime import Latest, Node, Param, Pub, Sub
+from cambio.runtime.dispatch import Subscription
 from cambio.vision.resolver import Output, Resolver
 from cambio.vision.saliency import SaliencyMapper
 
 TICK_HZ = 50.0
 """Rate of the node's housekeeping tick (waiting requests, features rate, step timeouts)."""
+_OVERVIEW = "while object_cameras names it, or for a while after a request on its pixels"
 _TOPIC = {m.GazeTarget: topics.GAZE_TARGET, m.GazeState: topics.GAZE_STATE,
           m.Fovea: topics.FOVEA, m.Features: topics.FEATURES}
 """Where each kind of resolver output is published."""
@@ -110,9 +114,11 @@ class PerceptionNode(Node):
                  Pub(topics.FOVEA, m.Fovea), Pub(topics.FEATURES, m.Features),
                  Pub(topics.SALIENCY, m.Saliency))
     SUBSCRIBES = (*(Sub(topics.image_topic(cam), m.Image, Latest(1), handler="on_image",
-                        handler_args=(cam,)) for cam in topics.CAMERAS),
+                        handler_args=(cam,)) for cam in topics.EYES),
                   *(Sub(topics.depth_topic(cam), m.Depth, Latest(1), handler="on_depth",
-                        handler_args=(cam,)) for cam in topics.CAMERAS),
+                        handler_args=(cam,)) for cam in topics.EYES),
+                  Sub(topics.image_topic(topics.OVERVIEW), m.Image, Latest(1), when=_OVERVIEW),
+                  Sub(topics.depth_topic(topics.OVERVIEW), m.Depth, Latest(1), when=_OVERVIEW),
                   Sub(topics.SCENE, m.Scene, Latest(1), handler="on_scene"),
                   Sub(topics.GAZE_STATE, m.GazeState, handler="on_gaze_state"),
                   Sub(topics.CAMERA_STATE, m.CameraState, Latest(1), handler="on_camera_state",
@@ -130,6 +136,9 @@ class PerceptionNode(Node):
               "image or scene not received yet (or too old) before it is refused (s)", min=0.0),
         Param("object_cameras", list, ["left", "right", "overview"],
               "cameras tried in turn to find an object's visible surface"),
+        Param("overview_hold_s", float, 30.0, "how long the overview's frames are followed "
+              "after a request on one of its pixels, when object_cameras does not name it (s): "
+              "the next click on it is answered at once", min=0.0),
         Param("disparity_initial_depth_m", float, 1.0, "first guess: the point of the ray this "
               "far from the reference eye, when the current fixation gives none (m)", min=0.05),
         Param("disparity_tolerance_px", float, 0.5, "disparity counted as zero (image pixels, "
@@ -156,9 +165,12 @@ class PerceptionNode(Node):
         self._unmapped: dict[str, m.Image] = {}
         self._mapped_at: dict[str, float] = {}
         self._saliency = SaliencyMapper()
+        self._overview_subs: list[Subscription] = []
+        self._overview_until = -math.inf  # follow the overview until then (s, the node's clock)
 
     def on_start(self) -> None:
         self.timer(TICK_HZ, self.tick)
+        self._follow_overview(self.now())
 
     def on_scene(self, msg: m.Scene) -> None:
         self.resolver.on_scene(msg)
@@ -180,12 +192,32 @@ class PerceptionNode(Node):
         self._emit(self.resolver.on_gaze_state(msg, self.now()))
 
     def on_request(self, msg: m.AttentionRequest) -> None:
-        self._emit(self.resolver.on_request(msg, self.now()))
+        now = self.now()
+        if msg.kind == "pixel" and msg.camera == topics.OVERVIEW:
+            self._overview_until = now + self.params["overview_hold_s"]
+            self._follow_overview(now)
+        self._emit(self.resolver.on_request(msg, now))
 
     def tick(self) -> None:
+        now = self.now()
+        self._follow_overview(now)
         self._describe()
-        self._emit(self.resolver.tick(self.now()))
-        self._map_saliency(self.now())
+        self._emit(self.resolver.tick(now))
+        self._map_saliency(now)
+
+    def _follow_overview(self, now: float) -> None:
+        """Subscribe the overview's frames while they may be used, unsubscribe them after."""
+        wanted = topics.OVERVIEW in self.params["object_cameras"] or now < self._overview_until
+        if wanted and not self._overview_subs:
+            self._overview_subs = [
+                self.subscribe(topics.image_topic(topics.OVERVIEW), m.Image,
+                               lambda msg: self.on_image(topics.OVERVIEW, msg), Latest(1)),
+                self.subscribe(topics.depth_topic(topics.OVERVIEW), m.Depth,
+                               lambda msg: self.on_depth(topics.OVERVIEW, msg), Latest(1))]
+        elif not wanted and self._overview_subs:
+            for sub in self._overview_subs:
+                self.unsubscribe(sub)
+            self._overview_subs = []
 
     def _describe(self) -> None:
         """Fovea and features only for a reader (recognition, a viewer, a recorder)."""

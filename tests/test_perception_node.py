@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +111,42 @@ def test_requests_resolve_to_targets_or_reasons(zbuffer_graph):
     assert passed.point == [2.0, 0.5, 0.3] and passed.source == "world" and passed.object == ""
     c.spin_for(0.3)
     assert sent == [1, 5, 7]  # a refused request sends nothing to control
+
+
+def test_the_overview_is_followed_only_for_a_request_on_it(tmp_path: Path):
+    """Where object_cameras leaves the overview out (an agent of a group), perception reads
+    the overview's frames only from a request on one of its pixels until overview_hold_s
+    after it: the request is answered from a frame it waited for, on the surface there."""
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(yaml.safe_dump({"objects": [BALL, BOX]}))
+    launch = tmp_path / "graph.yaml"
+    launch.write_text(yaml.safe_dump({"nodes": [
+        {"name": "environment", "type": "environment",
+         "parameters": {"scene": str(scene), "rate_hz": 5.0, "overview_rate_hz": 5.0}},
+        {"name": "perception", "type": "perception",
+         "parameters": {"object_cameras": ["left", "right"], "overview_hold_s": 1.5,
+                        "features_rate_hz": 0.0}}]}))
+    overview = {topics.image_topic("overview"), topics.depth_topic("overview")}
+
+    def follows_overview(c: GraphClient) -> bool:
+        return bool(overview & set(c.graph_nodes()["perception"]["subscribes"]))
+
+    with launched(launch) as graph, GraphClient(master=graph.master) as c:
+        graph.wait_for_nodes({"environment", "perception"}, timeout=30)
+        c.subscribe(topics.GAZE_TARGET, m.GazeTarget)
+        c.wait_for(topics.SCENE, timeout=20)
+        c.wait_for_subscribers(topics.ATTENTION_REQUEST, timeout=10)
+        assert not follows_overview(c)
+        view = c.wait_for(topics.depth_topic("overview"), timeout=20)  # the test's own look
+        u, v = project(np.array(BALL["position"]), view.camera)
+        _request(c, 1, kind="pixel", camera="overview", pixel=[float(u), float(v)])
+        hit = c.wait_for(topics.GAZE_TARGET, lambda x: x.request_id == 1, timeout=10)
+        distance = np.linalg.norm(np.array(hit.point) - BALL["position"])
+        assert distance == pytest.approx(BALL["radius"], abs=2e-3) and hit.object == "ball"
+        deadline = time.monotonic() + 20
+        while follows_overview(c):
+            assert time.monotonic() < deadline, "perception still follows the overview"
+            c.spin_for(0.2)
 
 
 def test_fovea_and_features_are_published(zbuffer_graph):
