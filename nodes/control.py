@@ -344,8 +344,8 @@ class ControlNode(Node):
                 velocity=out.reading.velocity.tolist(), eyelid=out.eyelid))
         point, name = self._target_object
         target = out.status.target
-        same = target is not None and point is not None and np.allclose(target, point,
-                                                                         rtol=0.0, atol=1e-9)
+        same = target is not None and point is not None and all(
+            abs(a - b) <= 1e-9 for a, b in zip(target.tolist(), point, strict=True))
         messages = gaze_messages(out.status, name if same else "")
         first = messages[0]
         if self._gaze_repeats.due((first.phase, first.request_id, first.object), now,

@@ -40,11 +40,18 @@ from cambio.kinematics import (
     HeadDescription,
     eye_errors,
     eyes_within_limits,
-    fixation_point,
     gaze_angles,
 )
 from cambio.kinematics.body import AT_ORIGIN, BodyState, extrapolate
-from cambio.kinematics.inverse import LEFT_PAN, NECK_PAN, NECK_TILT, RIGHT_PAN
+from cambio.kinematics.inverse import (
+    LEFT_PAN,
+    NECK_PAN,
+    NECK_TILT,
+    RIGHT_PAN,
+    axis_errors,
+    closest_midpoint,
+    eye_axes,
+)
 from cambio.messages import Phase
 
 from .policy import (
@@ -158,6 +165,8 @@ class Controller:
         self.command = np.zeros(5) if initial is None else np.array(initial, dtype=float)
         self.target: np.ndarray | None = None  # as asked (m, world)
         self._aim: np.ndarray | None = None    # as planned for (targets.planning_point)
+        self._geometry_key: tuple[bytes, bytes | None, bytes | None] | None = None
+        self._geometry: tuple[np.ndarray | None, dict[str, float]] = (None, {})
         self.request_id = 0
         self.phase = Phase.IDLE
         self.reason = ""
@@ -332,7 +341,7 @@ class Controller:
         self.command[list(EYE_JOINTS)] = clamp_eyes(self.head, sol).joints(0.0, 0.0)[
             list(EYE_JOINTS)]
         if not tr.settled:
-            errors = eye_errors(self.head, q, self._aimed(), self.body_base)
+            errors = self._eye_geometry(q)[1]
             if max(errors.values()) <= math.radians(self.timing.eye_done_deg):
                 tr.settled = True
                 self.phase = Phase.FIXATED
@@ -564,14 +573,27 @@ class Controller:
 
     # ---- state -----------------------------------------------------------------------------
 
+    def _eye_geometry(self, q: np.ndarray) -> tuple[np.ndarray | None, dict[str, float]]:
+        """Where the eyes at joints ``q`` fixate (m, world; None: nowhere) and, while a point
+        is aimed at, each eye's angle off it (rad): computed once while ``q``, the aim and the
+        body stay the same (a head at rest, tick after tick)."""
+        key = (q.tobytes(), None if self._aim is None else self._aim.tobytes(),
+               None if self.body_base is None else self.body_base.tobytes())
+        if key != self._geometry_key:
+            axes = eye_axes(self.head, q, self.body_base)
+            fixation = closest_midpoint(*axes["left"], *axes["right"])
+            errors = {} if self._aim is None else axis_errors(axes, self._aim)
+            self._geometry_key, self._geometry = key, (fixation, errors)
+        return self._geometry
+
     def _status(self, q: np.ndarray) -> GazeStatus:
         angles = gaze_angles(q)
-        errors = ({} if self._aim is None
-                  else eye_errors(self.head, q, self._aim, self.body_base))
+        fixation, errors = self._eye_geometry(q)
         return GazeStatus(
             phase=self.phase, request_id=self.request_id, reason=self.reason,
-            fixation=fixation_point(self.head, q, self.body_base),
-            target=None if self.target is None else self.target.copy(), eye_error=errors,
+            fixation=None if fixation is None else fixation.copy(),
+            eye_error=dict(errors),
+            target=None if self.target is None else self.target.copy(),
             vergence=angles.vergence, version=angles.version, tilt=angles.tilt,
             events=list(self._events), moved=self.moved)
 

@@ -191,8 +191,15 @@ def _angle_between(u: np.ndarray, v: np.ndarray) -> float:
 def eye_errors(head: HeadDescription, joints: Mapping[str, float] | np.ndarray,
                point: np.ndarray, base: np.ndarray | None = None) -> dict[str, float]:
     """Per eye: angle (rad) between its optical axis and the line from its centre to ``point``."""
+    return axis_errors(eye_axes(head, joints, base), point)
+
+
+def axis_errors(axes: Mapping[str, tuple[np.ndarray, np.ndarray]],
+                point: np.ndarray) -> dict[str, float]:
+    """Per eye of ``axes`` (:func:`eye_axes`): the angle (rad) between its optical axis and the
+    line from its centre to ``point`` (m, the axes' frame)."""
     p = np.asarray(point, dtype=float)
-    return {e: _angle_between(d, p - c) for e, (c, d) in eye_axes(head, joints, base).items()}
+    return {e: _angle_between(d, p - c) for e, (c, d) in axes.items()}
 
 
 @dataclasses.dataclass(frozen=True)
