@@ -36,6 +36,7 @@ arguments:
   - {name: body_start, default: "[0.0, 0.0, 0.0]", description: "the body's start pose [x, y, yaw_deg] (m, degrees)"}
   - {name: idle_gaze, default: false, description: "small saccades away from a fixated point and back (true or false)"}
   - {name: blinks, default: false, description: "spontaneous and gaze-evoked blinks, drawn on the agent's avatar (true or false)"}
+  - {name: decision_batch_s, default: 0.0, description: "the decision node handles what arrived at most this often (s; 0: at once): a group's main agent takes one tick of its 20 Hz"}
   - {name: agents, default: false, description: "every avatar of the scene is an agent of its own (launch meeting agents:=true includes their nodes)"}
   - {name: viewer, default: true, description: "serve the live web viewer (true or false)"}
   - {name: viewer_host, default: 127.0.0.1, description: "the viewer's address (0.0.0.0: every interface)"}
@@ -83,6 +84,7 @@ nodes:
   - name: decision
     type: decision
     host: head
+    batch_s: $(arg decision_batch_s)
     parameters:
       mode: $(arg decision_mode)
       sequence: $(arg sequence)

@@ -72,6 +72,7 @@ include:
       decision_mode: social
       agent_name: $(arg agent_name)
       agents: true
+      decision_batch_s: 0.05
   - file: eyes.yaml
     if: $(arg agents)
     for_each: {index: $(range renderers)}

@@ -146,13 +146,14 @@ def test_the_agents_nodes_run_below_the_renderers_priority(graph) -> None:
 
 
 def test_the_agents_perception_and_decision_batch_what_they_receive(graph) -> None:
-    """launch/agent.yaml's batch_s reaches each agent's node; the main agent's answer at once."""
+    """launch/agent.yaml's batch_s reaches each agent's node, the meeting's reaches the main
+    agent's decision (one tick of its 20 Hz); the others answer at once."""
     with GraphClient(master=graph.master) as c:
         batch = {n: c.node_request(n, Info())["batch_s"]
                  for n in ("perception", "decision", "control",
                            *(f"{a}/{k}" for a in AGENTS[1:]
                              for k in ("perception", "decision", "control")))}
-    assert batch == {"perception": 0.0, "decision": 0.0, "control": 0.0,
+    assert batch == {"perception": 0.0, "decision": 0.05, "control": 0.0,
                      **{f"{a}/{k}": v for a in AGENTS[1:]
                         for k, v in (("perception", 0.03), ("decision", 0.1), ("control", 0.0))}}
 
