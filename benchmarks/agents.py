@@ -13,9 +13,10 @@ round the participants), 256×256 eye images with depth and identity rendered at
 main agent's eyes by the environment), the main agent's control at 50 Hz and the others' at
 25 Hz (``launch/agent.yaml``). After ``--warmup`` s it measures for ``--seconds``:
 
-- each agent's eye rate: left-eye images its perception node handled per second (delivered
-  to its handler: a frame that a newer one replaced in its queue does not count; the node's
-  own counters, read through ``info`` at the start and the end of the window);
+- each agent's eye rate: left-eye images its perception node received per second, and those
+  it handled (delivered to its handler: a frame that a newer one replaced in its queue, both
+  having come within one batch of the node's loop, is received but not handled); the node's
+  own counters, read through ``info`` at the start and the end of the window;
 - the speaker-to-listeners fixation latency: from each new speaker on ``/meeting/speaker`` to
   the moment every other agent's latest gaze state is fixated on him (``object`` names him);
   the speaker changes seen, p50, p99 and the changes that did not end so within the turn;
@@ -178,27 +179,30 @@ def measure(count: int, args: argparse.Namespace, work: Path) -> dict:
             eye_topic = {a: topics.agent_topic("" if a == "agent" else a,
                                                topics.image_topic("left")) for a in names}
 
-            def delivered() -> dict[str, int]:
+            def counts() -> dict[str, tuple[int, int]]:
+                """Per agent: left-eye frames its perception received, and handled."""
                 out = {}
                 for a, node in perception.items():
                     stats = c.node_request(node, Info(), timeout_s=5.0).get("stats", {})
-                    out[a] = stats.get(eye_topic[a], {}).get("delivered", 0)
+                    eye = stats.get(eye_topic[a], {})
+                    out[a] = (eye.get("received", 0), eye.get("delivered", 0))
                 return out
 
             watch.latencies.clear()
             watch.missed = 0
             watch.samples.clear()
-            t0, before = time.monotonic(), delivered()
+            t0, before = time.monotonic(), counts()
             cpu0 = {n: cpu_s(p) for n, p in pids.items()}
             end = t0 + args.seconds
             while time.monotonic() < end:
                 c.spin_for(0.05)
                 watch.sample()
             elapsed = time.monotonic() - t0
-            after = delivered()
+            after = counts()
             cpu = {n: (cpu_s(p) - cpu0[n]) / elapsed for n, p in pids.items()}
             rss = {n: rss_mb(p) for n, p in pids.items()}
-    rates = [(after[a] - before[a]) / elapsed for a in names]
+    rates = [(after[a][0] - before[a][0]) / elapsed for a in names]
+    handled = [(after[a][1] - before[a][1]) / elapsed for a in names]
     own = [sum(cpu[f"{a}/{n}"] for n in ("perception", "decision", "control"))
            for a in names[1:]]
     own_rss = [sum(rss[f"{a}/{n}"] for n in ("perception", "decision", "control"))
@@ -209,6 +213,7 @@ def measure(count: int, args: argparse.Namespace, work: Path) -> dict:
     return {
         "by_node": by_node,
         "count": count, "rate_min": min(rates), "rate_median": statistics.median(rates),
+        "handled_min": min(handled),
         "latencies": watch.latencies, "missed": watch.missed,
         "share": watch.listener_share(),
         "agent_cpu": statistics.mean(own) if own else main_own,
@@ -238,7 +243,7 @@ def main() -> None:
     print(f"{os.cpu_count()} CPUs; speaker every {TURN_S:g} s; eyes 256×256 with depth and ids "
           f"asked at {args.rate_hz:g} Hz from {args.renderers} renderer(s); {args.seconds:g} s "
           f"measured after {args.warmup:g} s")
-    header = ("agents", "eye Hz min", "eye Hz p50", "changes", "latency p50", "latency p99",
+    header = ("agents", "eye Hz min", "eye Hz p50", "handled Hz min", "changes", "latency p50", "latency p99",
               "missed", "on speaker", "CPU/agent", "RSS/agent", "environment", "renderers",
               "all", "load")
     print(" | ".join(header))
@@ -248,7 +253,8 @@ def main() -> None:
             lat = r["latencies"]
             share = f"{100 * r['share']:.0f} %" if r["share"] is not None else "—"
             print(" | ".join((
-                str(r["count"]), f"{r['rate_min']:.1f}", f"{r['rate_median']:.1f}",
+                str(r["count"]), f"{r['rate_min']:.2f}", f"{r['rate_median']:.2f}",
+                f"{r['handled_min']:.2f}",
                 str(len(lat) + r["missed"]), f"{percentile(lat, 0.5):.2f} s" if lat else "—",
                 f"{percentile(lat, 0.99):.2f} s" if lat else "—",
                 f"{r['missed']}", share, f"{100 * r['agent_cpu']:.0f} %",
