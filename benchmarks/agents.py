@@ -179,13 +179,14 @@ def measure(count: int, args: argparse.Namespace, work: Path) -> dict:
             eye_topic = {a: topics.agent_topic("" if a == "agent" else a,
                                                topics.image_topic("left")) for a in names}
 
-            def counts() -> dict[str, tuple[int, int]]:
-                """Per agent: left-eye frames its perception received, and handled."""
+            def counts() -> dict[str, tuple[int, int, float]]:
+                """Per agent: left-eye frames its perception received, and handled, and when
+                its answer came (each agent's window is its own, between its two answers)."""
                 out = {}
                 for a, node in perception.items():
                     stats = c.node_request(node, Info(), timeout_s=5.0).get("stats", {})
                     eye = stats.get(eye_topic[a], {})
-                    out[a] = (eye.get("received", 0), eye.get("delivered", 0))
+                    out[a] = (eye.get("received", 0), eye.get("delivered", 0), time.monotonic())
                 return out
 
             watch.latencies.clear()
@@ -201,8 +202,8 @@ def measure(count: int, args: argparse.Namespace, work: Path) -> dict:
             after = counts()
             cpu = {n: (cpu_s(p) - cpu0[n]) / elapsed for n, p in pids.items()}
             rss = {n: rss_mb(p) for n, p in pids.items()}
-    rates = [(after[a][0] - before[a][0]) / elapsed for a in names]
-    handled = [(after[a][1] - before[a][1]) / elapsed for a in names]
+    rates = [(after[a][0] - before[a][0]) / (after[a][2] - before[a][2]) for a in names]
+    handled = [(after[a][1] - before[a][1]) / (after[a][2] - before[a][2]) for a in names]
     own = [sum(cpu[f"{a}/{n}"] for n in ("perception", "decision", "control"))
            for a in names[1:]]
     own_rss = [sum(rss[f"{a}/{n}"] for n in ("perception", "decision", "control"))
