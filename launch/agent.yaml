@@ -22,7 +22,8 @@ nodes:
     nice: $(arg nice)
     batch_s: $(arg perception_batch_s)
     respawn: {delay_s: 0.5, max_retries: 5}
-    parameters: {features_rate_hz: 0.0, object_cameras: [left, right]}  # its own eyes
+    parameters: {features_rate_hz: 0.0, object_cameras: [left, right],  # its own eyes
+                 tick_hz: 10.0}
     remap: {/env/scene: //env/scene, /env/overview/image: //env/overview/image,
             /env/overview/depth: //env/overview/depth}   # the scene's one overview camera
 

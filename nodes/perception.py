@@ -98,8 +98,6 @@ from cambio.runtime.dispatch import Subscription
 from cambio.vision.resolver import Output, Resolver
 from cambio.vision.saliency import SaliencyMapper
 
-TICK_HZ = 50.0
-"""Rate of the node's housekeeping tick (waiting requests, features rate, step timeouts)."""
 _OVERVIEW = "while object_cameras names it, or for a while after a request on its pixels"
 _TOPIC = {m.GazeTarget: topics.GAZE_TARGET, m.GazeState: topics.GAZE_STATE,
           m.Fovea: topics.FOVEA, m.Features: topics.FEATURES}
@@ -136,6 +134,8 @@ class PerceptionNode(Node):
               "image or scene not received yet (or too old) before it is refused (s)", min=0.0),
         Param("object_cameras", list, ["left", "right", "overview"],
               "cameras tried in turn to find an object's visible surface"),
+        Param("tick_hz", float, 50.0, "rate of the node's housekeeping tick: requests waiting "
+              "for frames, the features' rate, the steps' timeouts (Hz)", min=1.0, live=False),
         Param("overview_hold_s", float, 30.0, "how long the overview's frames are followed "
               "after a request on one of its pixels, when object_cameras does not name it (s): "
               "the next click on it is answered at once", min=0.0),
@@ -169,7 +169,7 @@ class PerceptionNode(Node):
         self._overview_until = -math.inf  # follow the overview until then (s, the node's clock)
 
     def on_start(self) -> None:
-        self.timer(TICK_HZ, self.tick)
+        self.timer(self.params["tick_hz"], self.tick)
         self._follow_overview(self.now())
 
     def on_scene(self, msg: m.Scene) -> None:

@@ -326,41 +326,31 @@ def test_for_each_unless_and_avatars_name_what_is_wrong(tmp_path: Path) -> None:
     assert "expected true or false, got 'maybe'" in found["include[4].unless"]
 
 
-def test_a_nodes_nice_reaches_its_command_line_and_a_bad_one_is_named(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("key", "value", "option", "bad", "expected"), [
+    ("nice", 5, "--nice", ("-1", "20", "soon", "1.5"), "expected an integer from 0 to 19"),
+    ("batch_s", 0.05, "--batch-s", ("-0.1", "1.5", "soon", "true"),
+     "expected seconds from 0 to 1"),
+])
+def test_how_a_node_runs_reaches_its_command_line_and_a_bad_value_is_named(
+        tmp_path: Path, key: str, value: float, option: str, bad: tuple[str, ...],
+        expected: str) -> None:
+    """``nice`` and ``batch_s``: the launcher passes them to ``cambio run``, only when set."""
     from cambio.launcher.executor import node_command
 
-    path = write(tmp_path, "main.yaml", """\
+    path = write(tmp_path, "main.yaml", f"""\
         nodes:
-          - {name: low, type: demo_counter, nice: 5}
-          - {name: plain, type: demo_counter}
+          - {{name: set, type: demo_counter, {key}: {value}}}
+          - {{name: plain, type: demo_counter}}
         """)
-    low, plain = load_launch(path).nodes
-    assert (low.nice, plain.nice) == (5, 0)
-    assert node_command(low)[-2:] == ["--nice", "5"] and "--nice" not in node_command(plain)
-    for bad in ("-1", "20", "soon", "1.5"):
+    given, plain = load_launch(path).nodes
+    assert getattr(given, key) == value and not getattr(plain, key)
+    assert node_command(given)[-2:] == [option, str(value)]
+    assert option not in node_command(plain)
+    for text in bad:
         bad_path = write(tmp_path, "bad.yaml", f"nodes: [{{name: x, type: demo_counter, "
-                                               f"nice: {bad}}}]\n")
-        [(_, key, message)] = problems(bad_path)
-        assert key == "nodes[0].nice" and "expected an integer from 0 to 19" in message
-
-
-def test_a_nodes_batch_s_reaches_its_command_line_and_a_bad_one_is_named(tmp_path: Path) -> None:
-    from cambio.launcher.executor import node_command
-
-    path = write(tmp_path, "main.yaml", """\
-        nodes:
-          - {name: batched, type: demo_counter, batch_s: 0.05}
-          - {name: plain, type: demo_counter}
-        """)
-    batched, plain = load_launch(path).nodes
-    assert (batched.batch_s, plain.batch_s) == (0.05, 0.0)
-    assert node_command(batched)[-2:] == ["--batch-s", "0.05"]
-    assert "--batch-s" not in node_command(plain)
-    for bad in ("-0.1", "1.5", "soon", "true"):
-        bad_path = write(tmp_path, "bad.yaml", f"nodes: [{{name: x, type: demo_counter, "
-                                               f"batch_s: {bad}}}]\n")
-        [(_, key, message)] = problems(bad_path)
-        assert key == "nodes[0].batch_s" and "expected seconds from 0 to 1" in message
+                                               f"{key}: {text}}}]\n")
+        [(_, where, message)] = problems(bad_path)
+        assert where == f"nodes[0].{key}" and expected in message
 
 
 def test_a_graph_wide_remap_leaves_the_namespace() -> None:
