@@ -21,7 +21,7 @@ from cambio import messages as m
 from cambio.messages import topics
 from cambio.render.scene_message import avatars
 from cambio.runtime import GraphClient
-from cambio.runtime.operations import Info
+from cambio.runtime.operations import GetParam, Info
 from tests.support.geometry import eyes_off_deg
 from tests.support.graph import LIGHT_RATES, REPO_ROOT, LaunchedGraph, cambio_speak, launched
 
@@ -156,6 +156,19 @@ def test_the_agents_perception_and_decision_batch_what_they_receive(graph) -> No
     assert batch == {"perception": 0.0, "decision": 0.05, "control": 0.0,
                      **{f"{a}/{k}": v for a in AGENTS[1:]
                         for k, v in (("perception", 0.03), ("decision", 0.1), ("control", 0.0))}}
+
+
+def test_every_agent_looks_with_its_own_eyes_and_none_reads_the_overview(graph) -> None:
+    """Participants are found in an agent's own eyes' images only, so no perception follows
+    the overview camera (nobody asked for one of its pixels): the environment renders none
+    for them."""
+    overview = {topics.image_topic("overview"), topics.depth_topic("overview")}
+    with GraphClient(master=graph.master) as c:
+        nodes = c.graph_nodes()
+        cameras = {n: c.node_request(n, GetParam(name="object_cameras"))["value"]
+                   for n in ("perception", *(f"{a}/perception" for a in AGENTS[1:]))}
+    assert set(map(tuple, cameras.values())) == {("left", "right")}, cameras
+    assert not any(overview & set(nodes[n]["subscribes"]) for n in cameras)
 
 
 def test_a_killed_agent_node_respawns_and_its_agent_carries_on(graph) -> None:
