@@ -31,11 +31,10 @@ class Gathering(Node):
         self.passes[-1].append(msg.value)
 
     def spin(self, timeout_s: float) -> float:
-        """One loop pass; how long it took (s)."""
+        """One loop pass; when it looked at its sockets (monotonic s)."""
         self.passes.append([])
-        start = time.monotonic()
         self.spin_once(timeout_s)
-        return time.monotonic() - start
+        return self._pass_at
 
 
 @pytest.fixture
@@ -62,17 +61,18 @@ def graph() -> Iterator[tuple[Gathering, GraphClient]]:
 
 def test_what_arrives_during_the_batch_is_handled_in_one_pass_after_it(graph) -> None:
     node, client = graph
-    node.spin(0.0)  # the batch window starts now
+    looked = [node.spin(0.0)]  # the batch window starts there
+    first = len(node.passes)  # the passes after it
     for i in range(1, 21):
         client.publish("/counts", m.Count(value=i))
-    took = [node.spin(2.0)]
     deadline = time.monotonic() + 10
-    while sum(len(p) for p in node.passes[-len(took):]) < 20:
+    while sum(len(p) for p in node.passes[first:]) < 20:
         assert time.monotonic() < deadline, f"delivered {node.passes}"
-        took.append(node.spin(2.0))
+        looked.append(node.spin(2.0))
     # however busy the machine, no pass looks at the sockets sooner than BATCH_S after the last
-    assert min(took) >= BATCH_S - 0.002, took
-    delivered = [v for p in node.passes[-len(took):] for v in p]
+    gaps = [b - a for a, b in zip(looked, looked[1:], strict=False)]
+    assert min(gaps) >= BATCH_S - 1e-6, gaps  # (a rounding of the clock)
+    delivered = [v for p in node.passes[first:] for v in p]
     assert delivered == list(range(1, 21))  # every one, in order
 
 
