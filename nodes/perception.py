@@ -135,7 +135,8 @@ class PerceptionNode(Node):
         Param("object_cameras", list, ["left", "right", "overview"],
               "cameras tried in turn to find an object's visible surface"),
         Param("tick_hz", float, 50.0, "rate of the node's housekeeping tick: requests waiting "
-              "for frames, the features' rate, the steps' timeouts (Hz)", min=1.0, live=False),
+              "for frames, the features' rate, the steps' timeouts (Hz)", min=1.0, max=1000.0,
+              live=False),
         Param("overview_hold_s", float, 30.0, "how long the overview's frames are followed "
               "after a request on one of its pixels, when object_cameras does not name it (s): "
               "the next click on it is answered at once", min=0.0),
