@@ -138,8 +138,9 @@ class PerceptionNode(Node):
               "for frames, the features' rate, the steps' timeouts (Hz)", min=1.0, max=1000.0,
               live=False),
         Param("overview_hold_s", float, 30.0, "how long the overview's frames are followed "
-              "after a request on one of its pixels, when object_cameras does not name it (s): "
-              "the next click on it is answered at once", min=0.0),
+              "after a request on one of its pixels, when object_cameras does not name it (s; "
+              "never less than request_wait_s): the next click on it is answered at once",
+              min=0.0),
         Param("disparity_initial_depth_m", float, 1.0, "first guess: the point of the ray this "
               "far from the reference eye, when the current fixation gives none (m)", min=0.05),
         Param("disparity_tolerance_px", float, 0.5, "disparity counted as zero (image pixels, "
@@ -195,7 +196,9 @@ class PerceptionNode(Node):
     def on_request(self, msg: m.AttentionRequest) -> None:
         now = self.now()
         if msg.kind == "pixel" and msg.camera == topics.OVERVIEW:
-            self._overview_until = now + self.params["overview_hold_s"]
+            # at least while the request may wait for its first frame
+            self._overview_until = now + max(self.params["overview_hold_s"],
+                                             self.params["request_wait_s"])
             self._follow_overview(now)
         self._emit(self.resolver.on_request(msg, now))
 

@@ -113,10 +113,12 @@ def test_requests_resolve_to_targets_or_reasons(zbuffer_graph):
     assert sent == [1, 5, 7]  # a refused request sends nothing to control
 
 
-def test_the_overview_is_followed_only_for_a_request_on_it(tmp_path: Path):
+@pytest.mark.parametrize("hold_s", [1.5, 0.0])
+def test_the_overview_is_followed_only_for_a_request_on_it(tmp_path: Path, hold_s: float):
     """Where object_cameras leaves the overview out (an agent of a group), perception reads
     the overview's frames only from a request on one of its pixels until overview_hold_s
-    after it: the request is answered from a frame it waited for, on the surface there."""
+    after it (no hold at all still waits for the request's frame): the request is answered
+    from a frame it waited for, on the surface there."""
     scene = tmp_path / "scene.yaml"
     scene.write_text(yaml.safe_dump({"objects": [BALL, BOX]}))
     launch = tmp_path / "graph.yaml"
@@ -124,7 +126,7 @@ def test_the_overview_is_followed_only_for_a_request_on_it(tmp_path: Path):
         {"name": "environment", "type": "environment",
          "parameters": {"scene": str(scene), "rate_hz": 5.0, "overview_rate_hz": 5.0}},
         {"name": "perception", "type": "perception",
-         "parameters": {"object_cameras": ["left", "right"], "overview_hold_s": 1.5,
+         "parameters": {"object_cameras": ["left", "right"], "overview_hold_s": hold_s,
                         "features_rate_hz": 0.0}}]}))
     overview = {topics.image_topic("overview"), topics.depth_topic("overview")}
 
