@@ -293,6 +293,8 @@ class ViewerNode(Node):
             if main and self._gaze is not None:
                 gazes[main[0]] = self._gaze  # the main agent, an agent of the group too
             marks["overview"]["sight"] = page.sight_lines(self._scene, gazes, overview)
+            # the scene the lines start from: a page (or a test) can match them to it
+            marks["overview"]["scene_stamp"] = self._scene.header.stamp if self._scene else None
         self.server.set_state("marks", {"cameras": marks})
 
     # ---------------------------------------------------------------- page -> graph

@@ -58,7 +58,9 @@ def test_the_viewer_draws_where_each_agent_looks_and_shows_the_one_selected(grap
     url = graph.wait_for_output(r"viewer at (http://\S+)", timeout=30)[0].group(1)
     done = cambio_speak(graph, "carol")
     assert done.returncode == 0, done.stdout + done.stderr
-    with GraphClient(master=graph.master) as c, chromium() as browser:
+    with GraphClient(master=graph.master) as c, GraphClient(master=graph.master) as record, \
+            chromium() as browser:
+        record.subscribe(topics.SCENE, m.Scene)  # every scene, read when needed
         c.subscribe(topics.SCENE, m.Scene)
         for a in AGENTS:
             c.subscribe(gaze_topic(a), m.GazeState)
@@ -68,14 +70,16 @@ def test_the_viewer_draws_where_each_agent_looks_and_shows_the_one_selected(grap
         page = open_viewer(browser, url)
         listeners = sorted(set(AGENTS) - {"carol"})
         deadline = time.monotonic() + 60
-        seen_scenes: collections.deque[m.Scene] = collections.deque(maxlen=8)
         while True:  # the lines of the newest marks, once every listener's ends on carol
-            lines = page.evaluate("""() => [...document.querySelectorAll('svg.sight g')].map(g => {
-                const l = g.querySelector('line');
-                return [g.dataset.agent, ...['x1', 'y1', 'x2', 'y2'].map(a => +l.getAttribute(a))];
-            })""")
+            stamp, lines = page.evaluate("""() => {
+                const svg = document.querySelector('svg.sight');
+                return [svg ? svg.dataset.sceneStamp : "",
+                        [...document.querySelectorAll('svg.sight g')].map(g => {
+                    const l = g.querySelector('line');
+                    return [g.dataset.agent, ...['x1', 'y1', 'x2', 'y2'].map(
+                        a => +l.getAttribute(a))];
+                })]; }""")
             scene = c.wait_for(topics.SCENE, timeout=10, msg_type=m.Scene)
-            seen_scenes.append(scene)
             byname = {av.name: av for av in avatars(scene)}
             face = overview_pixel(overview.camera, byname["carol"].face_point(
                 byname["carol"].joints))
@@ -85,16 +89,16 @@ def test_the_viewer_draws_where_each_agent_looks_and_shows_the_one_selected(grap
                 break
             assert time.monotonic() < deadline, f"lines {lines}; carol's face at {face}"
             page.wait_for_timeout(200)
-        starts = {name: np.array([x1, y1]) for name, x1, y1, _, _ in lines}
-        # each line starts at that agent's face in one of the last scenes: an agent whose eyes
-        # fixate already may still be turning its head, and the page draws from the scene it
-        # has, perhaps one before the newest
-        seen_scenes.extend(c.inbox[c.topic(topics.SCENE)])  # and those since
-        for name in listeners:
-            faces = [overview_pixel(overview.camera, av.face_point(av.joints))
-                     for sc in seen_scenes for av in avatars(sc) if av.name == name]
-            off_face = min(float(np.linalg.norm(starts[name] - f)) for f in faces)
-            assert off_face < 8.0, (name, starts[name], faces)
+        # each line starts at that agent's face in the scene the page drew the lines from
+        # (it names its stamp: an agent whose eyes fixate may still be turning its head)
+        assert stamp, "the page's lines name no scene"
+        drawn_from = record.wait_for(topics.SCENE, lambda sc: sc.header.stamp == float(stamp),
+                                     timeout=10, msg_type=m.Scene)
+        for av in avatars(drawn_from):
+            if av.name in listeners:
+                start = np.array(next(line[1:3] for line in lines if line[0] == av.name))
+                face = overview_pixel(overview.camera, av.face_point(av.joints))
+                assert np.linalg.norm(start - face) < 1.0, (av.name, start, face)
         # judged as a user sees it: the lines are drawn, yellow, over the overview
         shot = page.locator("#view-overview .frame").screenshot(
             path=str(ARTIFACTS / "agents-overview.png"), timeout=120_000)

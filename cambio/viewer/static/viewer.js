@@ -248,6 +248,7 @@ function drawSight(frame, mark) {
   }
   svg.setAttribute("viewBox", `0 0 ${mark.width} ${mark.height}`);
   svg.setAttribute("preserveAspectRatio", "none");
+  svg.dataset.sceneStamp = mark.scene_stamp ?? "";
   const lines = mark.sight.map((s) => {
     const g = document.createElementNS(ns, "g");
     g.dataset.agent = s.name;
