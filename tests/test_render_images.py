@@ -10,7 +10,7 @@ import pytest
 
 from cambio.camera import camera_info, look_at, pick, project, unproject
 from cambio.kinematics import HeadDescription, eye_poses
-from cambio.render import Renderer, linear_depth, parse_scene
+from cambio.render import Renderer, parse_scene
 from cambio.render.renderer import EYE_RADIUS
 
 RED = [1.0, 0.0, 0.0]
@@ -286,18 +286,3 @@ def test_an_unchanged_view_is_not_drawn_again_and_any_change_is() -> None:
     moved = r.eye_cameras()["left"]  # the eyes moved with the neck and the body
     assert changed(first, r.render_ids(moved))
     r.release()
-
-
-def test_linear_depth_inverts_the_depth_buffer_and_leaves_its_input_alone() -> None:
-    near, far = 0.05, 20.0
-    window = np.array([[0.0, 0.5, 0.9], [0.999, 0.9999999, 1.0]], np.float32)[::-1]
-    before = window.copy()
-    z = linear_depth(window, near, far)
-    d = window.astype(np.float64)
-    expected = near * far / (near + (1.0 - d) * (far - near))
-    assert z.dtype == np.float32 and z.shape == window.shape
-    assert np.isinf(z[0, 2]) and np.isinf(z).sum() == 1  # the cleared depth: background
-    finite = np.isfinite(z)
-    np.testing.assert_allclose(z[finite], expected[finite], rtol=1e-6)
-    assert z[1, 0] == np.float32(near)
-    np.testing.assert_array_equal(window, before)

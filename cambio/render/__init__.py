@@ -1,6 +1,6 @@
 """The environment's world: scene files, primitive meshes and headless OpenGL rendering."""
 
-from .renderer import Renderer, gl_projection, linear_depth, shared_context
+from .renderer import Renderer, gl_projection, shared_context
 from .scene import (
     SHAPES,
     AvatarSpec,
@@ -15,5 +15,5 @@ from .scene import (
 
 __all__ = [
     "SHAPES", "AvatarSpec", "LightSpec", "ObjectSpec", "OverviewSpec", "Renderer", "Scene",
-    "SceneError", "gl_projection", "linear_depth", "load_scene", "parse_scene", "shared_context",
+    "SceneError", "gl_projection", "load_scene", "parse_scene", "shared_context",
 ]
