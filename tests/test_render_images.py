@@ -92,14 +92,23 @@ def test_a_coarse_sphere_mesh_misses_the_surface_by_more_than_1_mm() -> None:
 
 
 @pytest.mark.parametrize("distance", [0.3, 1.0, 5.0, 10.0, 25.0])
-def test_depth_error_stays_within_the_24_bit_depth_buffer_step(distance: float) -> None:
-    """Δz = z²(f−n)/(f·n·2²⁴): 1.2 µm at 1 m, 30 µm at 5 m, 120 µm at 10 m (n=0.05, f=30)."""
-    r = _renderer([{"name": "wall", "shape": "plane", "size": [60, 60],
-                    "position": [distance, 0, 0], "orientation_deg": [0, -90, 0]}])
+@pytest.mark.parametrize("pitch_deg", [0.0, 40.0])
+def test_depth_is_exact_to_float32_rounding_at_any_distance(distance: float,
+                                                             pitch_deg: float) -> None:
+    """Each fragment writes its depth (1/gl_FragCoord.w, the optical z): no depth-buffer step
+    (the 24-bit buffer's was z²(f−n)/(f·n·2²⁴), 0.48 mm at 20 m with n = 0.05, f = 30). A
+    wall facing the camera, and one pitched 40° away from it, rebuilt from the depth image."""
+    r = _renderer([{"name": "wall", "shape": "plane", "size": [6 * distance, 6 * distance],
+                    "position": [distance, 0, 0], "orientation_deg": [0, pitch_deg - 90, 0]}])
     cam = camera_info("c", 64, 64, 60.0, look_at([0, 0, 0], [1, 0, 0]))
     _, depth = r.render(cam)
-    step = distance**2 * (cam.far - cam.near) / (cam.far * cam.near * 2**24)
-    assert np.abs(depth.astype(float) - distance).max() <= step + 2e-7 * distance
+    v, u = np.nonzero(np.isfinite(depth))
+    assert len(u) > 2000  # the pitched wall's far side may lie past the far plane
+    points = unproject(u + 0.5, v + 0.5, depth[v, u], cam)
+    turn = math.radians(pitch_deg - 90.0)  # the plane's +z normal turned about y
+    normal = np.array([math.sin(turn), 0.0, math.cos(turn)])
+    off_plane = np.abs((points - [distance, 0.0, 0.0]) @ normal)
+    assert off_plane.max() <= 1e-6 + 3e-7 * distance  # float32 vertices: 2 µm seen at 10 m
     r.release()
 
 
