@@ -1,12 +1,21 @@
 """Stereo rendering of the default scene: render + readback in process, and the rate at which the
 environment node renders and publishes both eyes to a subscriber in another process.
 
-    python benchmarks/render.py [--sizes 256 512] [--frames 300] [--seconds 5]
+    python benchmarks/render.py [--sizes 256 512] [--frames 300] [--seconds 5] [--group 8]
 
 In process: one stereo frame = left and right eye rendered (image + depth buffer), read back,
 flipped and linearized to metres; per-frame times, median and p99; then the same with the
 object-identity image of the same pass read back too (what the environment node publishes).
 The overview camera (512×384, with the agent's own head) is timed the same way.
+
+A group's pass (``--group N``, 8 by default; 0 skips it): the eyes of the N - 1 avatars of the
+generated N-agent meeting (``benchmarks/agents.py``), every avatar's head turned before each
+pass so that every eye is drawn again, as when a new speaker turns all heads. Timed in turns:
+one ``render_ids`` per eye, then all of them in one ``render_views`` pass (one framebuffer,
+each eye in its tile). Wall and CPU time of the process per pass, median and p99. Run it as a
+launched graph renders, llvmpipe in the calling thread, and alone:
+
+    LP_NUM_THREADS=0 python benchmarks/render.py --sizes --group 8
 
 Across processes: the environment node (``cambio run environment``) runs with its periodic
 rate set far above what it can reach (1000 Hz) and the overview off, so it renders and
@@ -72,6 +81,40 @@ def in_process(size: int, frames: int) -> None:
     print(f"  in process overview {overview.width}x{overview.height}: {_stats(ov)}")
 
 
+def group_pass(count: int, passes: int) -> None:
+    from agents import meeting_scene  # benchmarks/agents.py, beside this file
+
+    from cambio.render import parse_scene
+
+    renderer = Renderer(parse_scene(meeting_scene(count), source="generated"))
+    names = [av.name for av in renderer.scene.avatars]
+    rng = np.random.default_rng(0)
+    times: dict[str, tuple[list[float], list[float]]] = {"per eye": ([], []),
+                                                         "one pass": ([], [])}
+
+    def per_eye(views: list) -> None:
+        for view in views:
+            renderer.render_ids(*view)
+
+    ways = {"per eye": per_eye, "one pass": renderer.render_views}
+    for k in range(2 * passes + 20):
+        way = "per eye" if k % 2 else "one pass"
+        for name in names:  # every head turns: every eye is drawn again
+            renderer.set_joints({"neck_pan": float(rng.uniform(-0.3, 0.3)),
+                                 "neck_tilt": float(rng.uniform(-0.2, 0.2))}, name)
+        views = [(cam, True, name) for name in names
+                 for cam in renderer.avatar_eye_cameras(name).values()]
+        wall, cpu = time.perf_counter(), time.process_time()
+        ways[way](views)
+        if k >= 20:  # after the warm-up
+            times[way][0].append((time.perf_counter() - wall) * 1e3)
+            times[way][1].append((time.process_time() - cpu) * 1e3)
+    renderer.release()
+    for way, (wall_ms, cpu_ms) in times.items():
+        print(f"  group of {count}, {len(names) * 2} eyes 256x256, {way}: wall {_stats(wall_ms)}; "
+              f"CPU median {np.median(cpu_ms):6.2f} ms  p99 {np.percentile(cpu_ms, 99):6.2f} ms")
+
+
 def _free_endpoint() -> str:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -112,12 +155,18 @@ def across_processes(size: int, seconds: float) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[256, 512])
+    parser.add_argument("--sizes", type=int, nargs="*", default=[256, 512],
+                        help="eye image sizes of the default scene's measures (none: skipped)")
     parser.add_argument("--frames", type=int, default=300, help="in-process stereo frames")
     parser.add_argument("--seconds", type=float, default=5.0, help="across-process duration")
+    parser.add_argument("--group", type=int, default=8,
+                        help="agents of the group pass (0: none)")
+    parser.add_argument("--passes", type=int, default=100, help="group passes of each way")
     args = parser.parse_args()
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"default scene, {os.cpu_count()} CPUs, load average {load}")
+    if args.group:
+        group_pass(args.group, args.passes)
     for size in args.sizes:
         in_process(size, args.frames)
         across_processes(size, args.seconds)
