@@ -8,12 +8,11 @@ flipped and linearized to metres; per-frame times, median and p99; then the same
 object-identity image of the same pass read back too (what the environment node publishes).
 The overview camera (512×384, with the agent's own head) is timed the same way.
 
-A group's pass (``--group N``, 8 by default; 0 skips it): the eyes of the N - 1 avatars of the
-generated N-agent meeting (``benchmarks/agents.py``), every avatar's head turned before each
-pass so that every eye is drawn again, as when a new speaker turns all heads. Timed in turns:
-one ``render_ids`` per eye, then all of them in one ``render_views`` pass (one framebuffer,
-each eye in its tile). Wall and CPU time of the process per pass, median and p99. Run it as a
-launched graph renders, llvmpipe in the calling thread, and alone:
+A group's pass (``--group N``, 8 by default; 0 skips it): what the eyes node of a group draws
+in one tick, the eyes of the N - 1 avatars of the generated N-agent meeting
+(``benchmarks/agents.py``), every avatar's head turned before each pass so that every eye is
+drawn again, as when a new speaker turns all heads. Wall and CPU time of the process per pass,
+median and p99. Run it as a launched graph renders, llvmpipe in the calling thread, and alone:
 
     LP_NUM_THREADS=0 python benchmarks/render.py --sizes --group 8
 
@@ -89,30 +88,22 @@ def group_pass(count: int, passes: int) -> None:
     renderer = Renderer(parse_scene(meeting_scene(count), source="generated"))
     names = [av.name for av in renderer.scene.avatars]
     rng = np.random.default_rng(0)
-    times: dict[str, tuple[list[float], list[float]]] = {"per eye": ([], []),
-                                                         "one pass": ([], [])}
-
-    def per_eye(views: list) -> None:
-        for view in views:
-            renderer.render_ids(*view)
-
-    ways = {"per eye": per_eye, "one pass": renderer.render_views}
-    for k in range(2 * passes + 20):
-        way = "per eye" if k % 2 else "one pass"
+    wall_ms, cpu_ms = [], []
+    for k in range(passes + 10):
         for name in names:  # every head turns: every eye is drawn again
             renderer.set_joints({"neck_pan": float(rng.uniform(-0.3, 0.3)),
                                  "neck_tilt": float(rng.uniform(-0.2, 0.2))}, name)
-        views = [(cam, True, name) for name in names
-                 for cam in renderer.avatar_eye_cameras(name).values()]
         wall, cpu = time.perf_counter(), time.process_time()
-        ways[way](views)
-        if k >= 20:  # after the warm-up
-            times[way][0].append((time.perf_counter() - wall) * 1e3)
-            times[way][1].append((time.process_time() - cpu) * 1e3)
+        for name in names:
+            for cam in renderer.avatar_eye_cameras(name).values():
+                renderer.render_ids(cam, show_self=True, hide=name)
+        if k >= 10:  # after the warm-up
+            wall_ms.append((time.perf_counter() - wall) * 1e3)
+            cpu_ms.append((time.process_time() - cpu) * 1e3)
     renderer.release()
-    for way, (wall_ms, cpu_ms) in times.items():
-        print(f"  group of {count}, {len(names) * 2} eyes 256x256, {way}: wall {_stats(wall_ms)}; "
-              f"CPU median {np.median(cpu_ms):6.2f} ms  p99 {np.percentile(cpu_ms, 99):6.2f} ms")
+    print(f"  group of {count}, a pass over {len(names) * 2} eyes 256x256 with depth and ids: "
+          f"wall {_stats(wall_ms)}; CPU median {np.median(cpu_ms):6.2f} ms  "
+          f"p99 {np.percentile(cpu_ms, 99):6.2f} ms")
 
 
 def _free_endpoint() -> str:
@@ -161,7 +152,7 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=5.0, help="across-process duration")
     parser.add_argument("--group", type=int, default=8,
                         help="agents of the group pass (0: none)")
-    parser.add_argument("--passes", type=int, default=100, help="group passes of each way")
+    parser.add_argument("--passes", type=int, default=100, help="group passes timed")
     args = parser.parse_args()
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"default scene, {os.cpu_count()} CPUs, load average {load}")

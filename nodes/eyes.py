@@ -98,30 +98,25 @@ class EyesNode(Node):
             r.set_eyelid(msg.eyelid, agent)
 
     def render(self) -> None:
-        """One pass: every eye of the share that someone subscribes to, those that moved drawn
-        together (:meth:`cambio.render.Renderer.render_views`), each published with its depth
-        and identity image."""
         r, p = self.renderer, self.params
         if r is None:
             return
         r.set_base(self.body.at(time.time()).base)
-        shown = []  # (camera, its image topic, its depth topic, the agent whose eye it is)
         for agent in self.share:
             cams = r.avatar_eye_cameras(agent, p["width"], p["height"], p["fov_deg"], p["near"],
                                         p["far"])
             for eye, cam in cams.items():
                 image_topic = topics.agent_topic(agent, topics.image_topic(eye))
                 depth_topic = topics.agent_topic(agent, topics.depth_topic(eye))
-                if self.has_subscribers(image_topic) or self.has_subscribers(depth_topic):
-                    shown.append((cam, image_topic, depth_topic, agent))
-        frames = r.render_views([(cam, True, agent) for cam, _, _, agent in shown])
-        stamp = self.now()
-        for (cam, image_topic, depth_topic, _), (rgb, depth, ids) in zip(shown, frames,
-                                                                           strict=True):
-            self.publish(image_topic, m.Image(header=m.Header(stamp=stamp), camera=cam,
-                                              image=rgb, **self._stamp))
-            self.publish(depth_topic, m.Depth(header=m.Header(stamp=stamp), camera=cam,
-                                              depth=depth, ids=ids, **self._stamp))
+                if not (self.has_subscribers(image_topic) or self.has_subscribers(depth_topic)):
+                    continue
+                rgb, depth, ids = r.render_ids(cam, show_self=True, hide=agent)
+                header = m.Header(stamp=self.now())
+                self.publish(image_topic, m.Image(header=header, camera=cam, image=rgb,
+                                                  **self._stamp))
+                self.publish(depth_topic, m.Depth(header=m.Header(stamp=header.stamp),
+                                                  camera=cam, depth=depth, ids=ids,
+                                                  **self._stamp))
 
     def _load(self, msg: m.Scene) -> bool:
         """A renderer of the scene of ``msg``; False (logged once) when the message cannot

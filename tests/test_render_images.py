@@ -1,5 +1,6 @@
-"""Rendering: where things land in the image, depth read back from the Z-buffer, picking,
-eye cameras that follow the joints, and another agent whose eyes turn."""
+"""Rendering: where things land in the image, depth as each fragment writes it, picking, eye
+cameras that follow the joints, another agent whose eyes turn, and objects culled from a view
+only where none of their pixels would show."""
 
 from __future__ import annotations
 
@@ -108,7 +109,7 @@ def test_depth_is_exact_to_float32_rounding_at_any_distance(distance: float,
     turn = math.radians(pitch_deg - 90.0)  # the plane's +z normal turned about y
     normal = np.array([math.sin(turn), 0.0, math.cos(turn)])
     off_plane = np.abs((points - [distance, 0.0, 0.0]) @ normal)
-    assert off_plane.max() <= 1e-6 + 3e-7 * distance  # float32 vertices: 2 µm seen at 10 m
+    assert off_plane.max() <= 1e-6 + 1.5e-6 * distance  # float32: 11 µm seen at 10 m
     r.release()
 
 
@@ -294,4 +295,20 @@ def test_an_unchanged_view_is_not_drawn_again_and_any_change_is() -> None:
         view = now
     moved = r.eye_cameras()["left"]  # the eyes moved with the neck and the body
     assert changed(first, r.render_ids(moved))
+    r.release()
+
+
+def test_an_object_whose_centre_is_out_of_view_but_whose_surface_reaches_in_is_drawn() -> None:
+    # a big sphere centred past the image's left edge (38.7° off the axis, the half angle of
+    # view 30°), 18.2° in angular radius: a crescent about 10 pixels wide shows
+    cam = camera_info("c", 64, 64, 60.0, look_at([0, 0, 0], [2, 0, 0]))
+    centre = np.array([2.0, 1.6, 0.0])
+    assert project(centre[None], cam)[0][0] < 0
+    r = Renderer(parse_scene({"objects": [
+        {"name": "ball", "shape": "sphere", "radius": 0.8, "position": centre.tolist(),
+         "color": [0.0, 1.0, 0.0]}]}))
+    _, _, ids = r.render_ids(cam)
+    shown = ids == r.ids["ball"]
+    columns = np.nonzero(shown.any(axis=0))[0]
+    assert shown.sum() > 100 and columns[0] == 0 and 8 <= columns[-1] <= 12
     r.release()

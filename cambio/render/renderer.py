@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -33,11 +33,8 @@ from cambio.messages.topics import BODY_CAMERA
 from . import mesh as meshes
 from .scene import AvatarSpec, Scene
 
-# Every mesh is drawn instanced: one draw call per mesh per pass, each instance (an object,
-# an avatar's part, in one camera) with its own clip_T_object, normal matrix and material
-# (:class:`_Item`), and its camera's tile of the framebuffer: i_tile = (sx, sy, ox, oy) maps
-# the camera's clip coordinates into the tile (x' = sx·x + ox·w), and the clip distances keep
-# each camera's triangles inside its own tile (enabled only when several share a pass)
+# Every mesh is drawn instanced: one draw call per mesh per camera, each instance (an object,
+# an avatar's part) with its own clip_T_object, normal matrix and material (:class:`_Item`)
 _VERTEX = """
 #version 330
 in vec3 in_pos;
@@ -50,7 +47,6 @@ in float i_eye;
 in vec3 i_iris;
 in float i_lid;
 in vec3 i_skin;
-in vec4 i_tile;
 out vec3 v_normal;
 out vec3 v_local;
 flat out vec3 v_color;
@@ -60,12 +56,7 @@ flat out vec3 v_iris;
 flat out float v_lid;
 flat out vec3 v_skin;
 void main() {
-    vec4 p = i_mvp * vec4(in_pos, 1.0);
-    gl_ClipDistance[0] = p.w + p.x;
-    gl_ClipDistance[1] = p.w - p.x;
-    gl_ClipDistance[2] = p.w + p.y;
-    gl_ClipDistance[3] = p.w - p.y;
-    gl_Position = vec4(p.xy * i_tile.xy + i_tile.zw * p.w, p.zw);
+    gl_Position = i_mvp * vec4(in_pos, 1.0);
     v_normal = i_normal * in_normal;
     v_local = in_pos;
     v_color = i_color;
@@ -105,15 +96,10 @@ void main() {
     f_color = vec4(albedo * (u_ambient + (1.0 - u_ambient) * diffuse), 1.0);
 }
 """
-_INSTANCE_FORMAT = "16f 9f 3f 1f 1f 3f 1f 3f 4f /i"
+_INSTANCE_FORMAT = "16f 9f 3f 1f 1f 3f 1f 3f /i"
 _INSTANCE_ATTRIBUTES = ("i_mvp", "i_normal", "i_color", "i_id", "i_eye", "i_iris", "i_lid",
-                        "i_skin", "i_tile")
-_INSTANCE_FLOATS = 41  # 16 of clip_T_object, an item's 21 of :attr:`_Item.attributes`, 4 of tile
-_WHOLE_TARGET = (1.0, 1.0, 0.0, 0.0)  # the tile of a camera drawn alone: all of the target
-_GL_CLIP_DISTANCES = tuple(0x3000 + i for i in range(4))  # GL_CLIP_DISTANCE0..3
-
-View = tuple[CameraInfo, bool, str]
-"""A view to render: the camera, whether the agent's own head shows, the avatar left out."""
+                        "i_skin")
+_INSTANCE_FLOATS = 37  # 16 of clip_T_object, then an item's 21 of :attr:`_Item.attributes`
 
 EYE_RADIUS = 0.012
 """Radius (m) of an avatar's eyeball."""
@@ -357,8 +343,8 @@ class Renderer:
 
     def render(self, camera: CameraInfo, show_self: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(colour H×W×3 uint8, depth H×W float32 m along the optical axis, inf = background)."""
-        rgb, depth = self._draw_tiled([(camera, show_self, "")], with_ids=False)[0]
-        return rgb, depth
+        rgb, depth_ids = self._read(self._draw_frame(camera, show_self), camera)
+        return rgb, np.ascontiguousarray(depth_ids[..., 0])
 
     def render_ids(self, camera: CameraInfo, show_self: bool = False, hide: str = "",
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -367,36 +353,15 @@ class Renderer:
         :data:`cambio.messages.SELF_ID`). ``hide``: an avatar left out (the one whose eyes
         ``camera`` is). The arrays are read-only: while nothing the view depends on changes,
         the same ones are handed out again (:meth:`_view_key`)."""
-        return self.render_views([(camera, show_self, hide)])[0]
-
-    def render_views(self, views: Sequence[View]) -> list[tuple[np.ndarray, np.ndarray,
-                                                                   np.ndarray]]:
-        """:meth:`render_ids` of each view (camera, show_self, hide), in order. The views that
-        changed since they were last rendered are drawn in one pass, each into its own tile of
-        one framebuffer (those of one image size: a group's eyes), and read back
-        at once: one draw call per mesh and three reads for all of them, instead of per view.
-        The images are those :meth:`render_ids` gives, up to the rounding of a vertex's
-        position into its tile (an edge pixel, rarely)."""
-        out: list = [None] * len(views)
-        keys = [self._view_key(*view) for view in views]
-        todo: dict[tuple, list[int]] = {}
-        for i, (camera, show_self, hide) in enumerate(views):
-            kept = self._last_views.get((camera.name, show_self, hide))
-            if kept is not None and kept[0] == keys[i]:
-                out[i] = kept[1]
-            else:
-                todo.setdefault((camera.width, camera.height), []).append(i)
-        for (width, height), group in todo.items():
-            per_pass = self._tiles_per_pass(width, height)
-            for start in range(0, len(group), per_pass):
-                chunk = group[start:start + per_pass]
-                drawn = self._draw_tiled([views[i] for i in chunk], with_ids=True)
-                for i, images in zip(chunk, drawn, strict=True):
-                    for array in images:
-                        array.flags.writeable = False  # handed out again while nothing changes
-                    camera, show_self, hide = views[i]
-                    self._last_views[(camera.name, show_self, hide)] = (keys[i], images)
-                    out[i] = images
+        key = self._view_key(camera, show_self, hide)
+        kept = self._last_views.get((camera.name, show_self, hide))
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        rgb, depth_ids = self._read(self._draw_frame(camera, show_self, hide), camera)
+        out = (rgb, np.ascontiguousarray(depth_ids[..., 0]), depth_ids[..., 1].astype(np.uint16))
+        for array in out:
+            array.flags.writeable = False  # handed out again while nothing changes
+        self._last_views[(camera.name, show_self, hide)] = (key, out)
         return out
 
     def _view_key(self, camera: CameraInfo, show_self: bool, hide: str = "") -> tuple:
@@ -410,53 +375,26 @@ class Renderer:
                 tuple(tuple(j.values()) for j in self.avatar_joints.values()),
                 tuple(self.avatar_eyelids.values()))
 
-    def _tiles_per_pass(self, width: int, height: int) -> int:
-        """How many views of ``width``×``height`` one framebuffer holds (a power of two
-        across and down, within what this GL implementation renders)."""
-        limit = self.max_image_size()
-        return _floor_pow2(limit // width) * _floor_pow2(limit // height)
-
-    def _draw_tiled(self, views: Sequence[View], with_ids: bool) -> list[tuple[np.ndarray, ...]]:
-        """Draw ``views`` (of one image size) into the tiles of one framebuffer and
-        read back each one's (colour, depth[, ids]). A lone view fills the framebuffer;
-        several are kept in their tiles by the clip distances."""
-        width, height = views[0][0].width, views[0][0].height
-        cols, rows = _grid(len(views))
-        fbo, _, _, _ = self._target(cols * width, rows * height)
+    def _draw_frame(self, camera: CameraInfo, show_self: bool, hide: str = ""):
+        fbo = self._target(camera.width, camera.height)[0]
         self._clear(fbo)
-        tiles = [(i % cols, i // cols) for i in range(len(views))]
-        per_mesh: dict[str, list[tuple[np.ndarray, list[_Item], tuple]]] = {}
-        for (camera, show_self, hide), (col, row) in zip(views, tiles, strict=True):
-            view_proj = gl_projection(camera) @ np.linalg.inv(camera.pose_matrix())
-            tile = _WHOLE_TARGET if len(views) == 1 else (
-                1.0 / cols, 1.0 / rows, (2 * col + 1) / cols - 1.0, (2 * row + 1) / rows - 1.0)
-            for item in self._in_view(self._items(show_self, hide), camera):
-                batches = per_mesh.setdefault(item.mesh, [])
-                if not batches or batches[-1][0] is not view_proj:
-                    batches.append((view_proj, [], tile))
-                batches[-1][1].append(item)
-        clipped = _GL_CLIP_DISTANCES if len(views) > 1 else ()
-        for capability in clipped:
-            self.ctx.enable_direct(capability)
-        try:
-            for mesh, batches in reversed(per_mesh.items()):  # avatars before the room: fewer fragments shaded behind them
-                self._draw(mesh, batches)
-        finally:
-            for capability in clipped:
-                self.ctx.disable_direct(capability)
-        used = (min(len(views), cols) * width, -(-len(views) // cols) * height)
-        viewport = (0, 0, *used)
-        rgb = np.frombuffer(fbo.read(viewport, components=3, alignment=1), np.uint8)
-        rgb = rgb.reshape(used[1], used[0], 3)
-        depth_ids = np.frombuffer(fbo.read(viewport, components=2, attachment=1, dtype="f4",
-                                           alignment=1), np.float32).reshape(used[1], used[0], 2)
-        planes: list[np.ndarray] = [rgb, depth_ids[..., 0]]
-        if with_ids:
-            planes.append(depth_ids[..., 1].astype(np.uint16))
-        # GL's rows go bottom-up: each tile flipped to the camera's pixel grid
-        return [tuple(np.ascontiguousarray(plane[row * height:(row + 1) * height,
-                                                 col * width:(col + 1) * width][::-1])
-                      for plane in planes) for col, row in tiles]
+        view_proj = gl_projection(camera) @ np.linalg.inv(camera.pose_matrix())
+        by_mesh: dict[str, list[_Item]] = {}
+        for item in self._in_view(self._items(show_self, hide), camera):
+            by_mesh.setdefault(item.mesh, []).append(item)
+        for mesh, items in reversed(by_mesh.items()):  # the room's planes last: fewer
+            self._draw(mesh, items, view_proj)         # fragments shaded behind the avatars
+        return fbo
+
+    @staticmethod
+    def _read(fbo, camera: CameraInfo) -> tuple[np.ndarray, np.ndarray]:
+        """The colour image (H×W×3) and the depth and id planes (a view, H×W×2 float32) of the
+        frame drawn in ``fbo``, row 0 at the top (GL's rows go bottom-up)."""
+        h, w = camera.height, camera.width
+        rgb = np.frombuffer(fbo.read(components=3, alignment=1), np.uint8).reshape(h, w, 3)
+        depth_ids = np.frombuffer(fbo.read(components=2, attachment=1, dtype="f4", alignment=1),
+                                  np.float32).reshape(h, w, 2)
+        return np.ascontiguousarray(rgb[::-1]), depth_ids[::-1]
 
     def _in_view(self, items: list[_Item], camera: CameraInfo) -> list[_Item]:
         """The items whose bounding spheres reach into ``camera``'s view (between its near and
@@ -476,8 +414,8 @@ class Renderer:
 
     def _clear(self, fbo) -> None:
         fbo.use()
-        # ids are float (exact below 2**24) so that clearing them is defined: all to 0, then
-        # the colour attachment alone to the background
+        # depth and ids are float (ids exact below 2**24) so that clearing them is defined:
+        # all to (inf, 0), then the colour attachment alone to the background
         fbo.color_mask = ((True,) * 4, (True,) * 4)
         fbo.clear(math.inf, 0.0, 0.0, 0.0, depth=1.0)
         fbo.color_mask = ((True,) * 4, (False,) * 4)
@@ -531,24 +469,18 @@ class Renderer:
             self._parts[av.name] = kept
         return kept[1]
 
-    def _draw(self, mesh: str, batches: list[tuple[np.ndarray, list[_Item], tuple]]) -> None:
-        """One instanced draw of ``mesh``: an instance per item of each batch (a camera's
-        clip_T_world, its items, its tile), its clip_T_object computed here in float64."""
+    def _draw(self, mesh: str, items: list[_Item], view_proj: np.ndarray) -> None:
+        """One instanced draw of ``mesh``: an instance per item, its clip_T_object computed
+        here in float64."""
         vao, _, _, instances = self._vaos[mesh]
-        count = sum(len(items) for _, items, _ in batches)
-        data = np.empty((count, _INSTANCE_FLOATS), np.float32)
-        row = 0
-        for view_proj, items, tile in batches:
-            rows = slice(row, row + len(items))
-            mvp = view_proj @ np.stack([item.model for item in items])
-            data[rows, :16] = mvp.transpose(0, 2, 1).reshape(len(items), 16)  # column-major
-            data[rows, 16:-4] = np.stack([item.attributes for item in items])
-            data[rows, -4:] = tile
-            row += len(items)
+        data = np.empty((len(items), _INSTANCE_FLOATS), np.float32)
+        mvp = view_proj @ np.stack([item.model for item in items])
+        data[:, :16] = mvp.transpose(0, 2, 1).reshape(len(items), 16)  # column-major
+        data[:, 16:] = np.stack([item.attributes for item in items])
         if instances.size < data.nbytes:
             instances.orphan(data.nbytes)
         instances.write(data.tobytes())
-        vao.render(instances=count)
+        vao.render(instances=len(items))
 
     def _upload(self, key: str, mesh: meshes.Mesh) -> None:
         self._mesh_radius[key] = float(np.linalg.norm(mesh.positions, axis=1).max())
@@ -571,17 +503,3 @@ class Renderer:
         return self._targets[key]
 
 
-
-def _ceil_pow2(n: int) -> int:
-    return 1 << (n - 1).bit_length()
-
-
-def _floor_pow2(n: int) -> int:
-    return 1 << (max(n, 1).bit_length() - 1)
-
-
-def _grid(count: int) -> tuple[int, int]:
-    """Columns and rows (powers of two, so that a tile's offset and scale are exact in
-    floating point) of a framebuffer of ``count`` tiles, about as wide as high."""
-    cols = _ceil_pow2(math.isqrt(count - 1) + 1)
-    return cols, _ceil_pow2(-(-count // cols))
