@@ -501,5 +501,3 @@ class Renderer:
             depth = self.ctx.depth_renderbuffer(key)
             self._targets[key] = (self.ctx.framebuffer([color, ids], depth), color, ids, depth)
         return self._targets[key]
-
-
