@@ -385,7 +385,9 @@ class ViewerNode(Node):
             self.server.set_state("nodes", {"nodes": rows})
             self._agents = sorted({n.split("/")[0] for n, e in nodes.items()
                                    if e.get("type") == "control" and n.count("/") == 1})
-            self.server.set_state("agents", {"agents": self._agents, "shown": self.agent})
+            # the agent shown is the node thread's to say ("agent" state, show_agent): this
+            # thread's view of it may be stale by the time the page reads it
+            self.server.set_state("agents", {"agents": self._agents})
             params = {}
             for key, (node_type, param) in LIVE_PARAMS.items():
                 found = self._node_of_type(nodes, node_type)

@@ -25,6 +25,7 @@ const viewer = {
   plots: {},           // canvas id -> {area, labels}: where the traces and the labels are (CSS px)
   errorCount: 0,       // errors shown so far
   lastClickAt: null,   // performance.now() of the last click on a camera view
+  agent: "",           // the agent shown ("": the main one), as the viewer node last said
 };
 window.cambioViewer = viewer;
 
@@ -139,8 +140,11 @@ const handlers = {
         : `${n.state} (${fmt(n.heartbeat_age_s, 1)} s)`])));
   },
   params(msg) { showParams(msg.params); },
-  agents(msg) { fillAgents(msg.agents, msg.shown); },
-  agent(msg) { $("#agent").value = msg.name; },
+  agents(msg) { fillAgents(msg.agents); },
+  agent(msg) {
+    viewer.agent = msg.name;
+    $("#agent").value = msg.name;
+  },
   param(msg) { const el = $(`#param-${msg.name}`); if (el) el.value = msg.value; },
   outcome(msg) { showOutcome(msg); },
   error(msg) { showError(msg.message); },
@@ -285,13 +289,13 @@ function onCameraClick(event) {
 }
 
 // a group's agents (cambio launch meeting agents:=true): the page shows one at a time
-function fillAgents(names, shown) {
+function fillAgents(names) {
   const select = $("#agent");
   const values = ["", ...names];
   if ([...select.options].map((o) => o.value).join() !== values.join()) {
     select.replaceChildren(new Option("agent (main)", ""), ...names.map((n) => new Option(n, n)));
   }
-  select.value = shown;
+  select.value = viewer.agent;
   $("#agent-choice").hidden = names.length === 0;
 }
 
