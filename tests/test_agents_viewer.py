@@ -94,11 +94,12 @@ def test_the_viewer_draws_where_each_agent_looks_and_shows_the_one_selected(grap
         assert stamp, "the page's lines name no scene"
         drawn_from = record.wait_for(topics.SCENE, lambda sc: sc.header.stamp == float(stamp),
                                      timeout=10, msg_type=m.Scene)
-        for av in avatars(drawn_from):
-            if av.name in listeners:
-                start = np.array(next(line[1:3] for line in lines if line[0] == av.name))
-                face = overview_pixel(overview.camera, av.face_point(av.joints))
-                assert np.linalg.norm(start - face) < 1.0, (av.name, start, face)
+        drawn_avatars = {av.name: av for av in avatars(drawn_from)}
+        for name in listeners:  # every listener's line, none skipped
+            av = drawn_avatars[name]
+            start = np.array(next(line[1:3] for line in lines if line[0] == name))
+            face = overview_pixel(overview.camera, av.face_point(av.joints))
+            assert np.linalg.norm(start - face) < 1.0, (name, start, face)
         # judged as a user sees it: the lines are drawn, yellow, over the overview
         shot = page.locator("#view-overview .frame").screenshot(
             path=str(ARTIFACTS / "agents-overview.png"), timeout=120_000)
